@@ -1,6 +1,6 @@
 # mestereo's root config: every app (demo, evaluate, infer, train) composes this file.
 defaults:
-  - backend: sgbm
+  - backend: du2cnn      # the shipped network; backend=sgbm: OpenCV's semi-global matching
   - fusion: fixed
   - model: du2cnn_compact
   - data: sample

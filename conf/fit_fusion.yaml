@@ -3,6 +3,7 @@
 # result as a fusion preset (conf/fusion/confident.yaml was made this way).
 defaults:
   - config
+  - override backend: sgbm  # conf/fusion/confident.yaml was fitted on SGBM; backend=du2cnn fits the network's
   - _self_
 
 fit:

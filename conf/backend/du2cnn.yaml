@@ -1,9 +1,8 @@
 # The learned backend: Du2CNN with the shipped weights (mestereo/weights/du2cnn_compact.safetensors,
-# trained by `mestereo train experiment=du2cnn_compact_shipped`). By default it runs at the width of its
-# training crops (160 px): its disparities are tied to the width it was trained at (on held-out
-# procedural scenes of 555x375 this gave EPE 7.1 px, vs 10.9 at 128 px, 11.4 at 192 px, 23.8 at half
-# size and 43.1 at full size).
+# trained by `mestereo train experiment=du2cnn_compact_shipped`). Its disparities are pixels and it
+# learned disparities of 2-40 px, so it runs at two thirds of the input size here: the sample's 7-60 px
+# become 5-40 px. For images whose disparities already fit that range, backend.scale=1.
 _target_: mestereo.models.pretrained.pretrained_du2cnn
 weights: null          # a .safetensors file from `mestereo train train.export=...`, or a train run folder; null: shipped
-scale: null            # resolution relative to the input (1: as it is); null: by width
-width: null            # width in pixels the network runs at; null (and no scale): its training crops' width
+scale: 0.67            # resolution the network runs at, relative to the input (1: as it is)
+width: null            # instead of scale: the width in pixels it runs at

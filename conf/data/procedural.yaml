@@ -11,4 +11,5 @@ dataset:
   response: srgb
   stops: 8.0
   layers: [2, 5]
+  background_slant: 0.1   # the background's disparity change across the image, as a share of the range
   lighting: null

@@ -1,8 +1,10 @@
 # @package _global_
-# The run that made the shipped weights mestereo/weights/du2cnn_compact.safetensors (2-core CPU, 1 thread, ~50 min):
+# The run that made the shipped weights mestereo/weights/du2cnn_compact.safetensors (2-core CPU, 1 thread
+# + 1 data worker, under 60 min):
 #   mestereo train experiment=du2cnn_compact_shipped
-# Procedural scenes of 128x192 with disparities of 2-36 px, 3 exposures rendered, 2 of them (re-exposed)
-# per item, 96x160 crops; the loader runs the network at the crop width (160 px) by default.
+# Procedural scenes of 128x192 with disparities of 2-40 px and strongly slanted backgrounds, 3 exposures
+# rendered, 2 of them (re-exposed) per item, 96x160 crops. Its disparities are pixels: conf/backend/du2cnn.yaml runs it at half size, where
+# the sample's 7-60 px become 4-30 px, inside the trained range.
 defaults:
   - override /model: du2cnn_compact
   - override /fusion: fixed
@@ -20,16 +22,17 @@ data:
     height: 128
     width: 192
     min_disparity: 2.0
-    max_disparity: 36.0
+    max_disparity: 40.0
+    background_slant: 1.0   # backgrounds that slant like a floor or a wall
 
 train:
-  max_steps: 3000
+  max_steps: 6000
   batch_size: 4
   lr: 1.0e-3
   warmup_steps: 100
   threads: 1
   num_workers: 1
-  checkpoint_every: 250
+  checkpoint_every: 500
   max_minutes: 58             # safety net on a busy machine; the shipped run's step count is in the JSON
   evaluate: false             # scored afterwards with: mestereo evaluate backend=du2cnn
   export: mestereo/weights/du2cnn_compact.safetensors

@@ -20,6 +20,8 @@ du2cnn:
     checkpoint: null            # midas_v21_384.pt (or .safetensors); null = random weights
   encoder:
     shared_weights: false
+    correlation_levels: []      # the paper: the product only (du2cnn_compact adds a cost volume)
+    max_disparity: 96
     stem_channels: 32
     # EfficientNet-B0 stages 2-8
     widths: [16, 24, 40, 80, 112, 192, 320]
@@ -29,6 +31,8 @@ du2cnn:
     expansions: [1, 6, 6, 6, 6, 6, 6]
     fused: [false, false, false, false, false, false, false]
     se_ratio: 0.25
+  disparity_scale: null         # the decoder's output is a fraction of the image width
+  cost_head: null               # the paper regresses the disparity in the decoder alone
   decoder:
     channels: 256
     min_channels: 8

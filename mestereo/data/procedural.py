@@ -82,15 +82,15 @@ def texture_bank() -> torch.Tensor:
 
 
 def _uniform(generator: torch.Generator, low: float, high: float, size: int | None = None):
-    values = torch.rand(size or 1, generator=generator, dtype=torch.float64) * (high - low) + low
-    return values if size else values.item()
+    values = torch.rand(1 if size is None else size, generator=generator, dtype=torch.float64) * (high - low) + low
+    return values.item() if size is None else values
 
 
 class _Layers:
     """Random layer parameters of one scene (layer 0 is the background, covering everything)."""
 
     def __init__(self, generator, height, width, count, min_disparity, max_disparity, stops, textures,
-                 texture_scale):
+                 texture_scale, background_slant=0.1):
         span = max_disparity - min_disparity
         n = count + 1
         self.count = n
@@ -109,7 +109,14 @@ class _Layers:
         slanted = torch.rand(n, generator=generator, dtype=torch.float64) < 0.6
         self.b = slanted * _uniform(generator, -0.1, 0.1, n) * span / extent_x
         self.c = slanted * _uniform(generator, -0.1, 0.1, n) * span / extent_y
+        # the background may slant more (a floor, a wall seen at an angle): up to background_slant span
+        self.b[0] *= background_slant / 0.1
+        self.c[0] *= background_slant / 0.1
         self.a = centre - self.b * cx - self.c * cy  # d(x, y) = a + b x + c y
+        # a plane's lowest disparity is at a corner: keep the background within [min_disparity, ...)
+        corners = self.a[0] + torch.tensor([0.0, width - 1.0]).view(-1, 1) * self.b[0] \
+            + torch.tensor([0.0, height - 1.0]).view(1, -1) * self.c[0]
+        self.a[0] += (min_disparity - corners.min()).clamp(min=0)
         self.cx, self.cy = cx, cy
         self.angle = _uniform(generator, 0, math.pi, n)
         self.power = torch.tensor([2.0, 3.0, 6.0], dtype=torch.float64)[
@@ -180,6 +187,7 @@ def render_scene(
     max_disparity: float | None = None,
     stops: float = 8.0,
     texture_scale: tuple[float, float] = (0.35, 0.8),
+    background_slant: float = 0.1,
 ) -> dict:
     """Render one random scene (deterministic in ``seed``).
 
@@ -191,6 +199,10 @@ def render_scene(
         stops: span of the layers' radiance gains in stops.
         texture_scale: range of texture pixels per image pixel (below 1 the textures are magnified,
             hence smooth at the pixel scale).
+        background_slant: the background plane's disparity changes by up to this share of the
+            disparity range across the image, along each axis (foreground layers: 0.1 across
+            themselves); near 1 it looks like a floor or a wall at an angle. It is raised where needed
+            so that it stays at or above ``min_disparity``.
 
     Returns:
         ``{"radiance": (2, 3, H, W)`` linear float32 (left, right), ``"disparity": (1, H, W)`` left
@@ -215,8 +227,10 @@ def render_scene(
     generator = torch.Generator().manual_seed(int(seed))
     bank = texture_bank()
     count = int(torch.randint(low, high + 1, (1,), generator=generator))
+    if not background_slant >= 0:
+        raise ValueError(f"background_slant must be >= 0, got {background_slant}")
     scene = _Layers(generator, height, width, count, min_disparity, max_disparity, stops, len(bank),
-                    texture_scale)
+                    texture_scale, float(background_slant))
 
     y, x = torch.meshgrid(torch.arange(height, dtype=torch.float64), torch.arange(width, dtype=torch.float64),
                           indexing="ij")
@@ -258,7 +272,7 @@ class ProceduralStereo(Dataset):
         seed: first scene's seed.
         response: camera response (``"srgb"``, ``"gamma"``, ``"filmic"``).
         stops: span of the layers' radiance gains.
-        layers, min_disparity, max_disparity: scene options of :func:`render_scene`.
+        layers, min_disparity, max_disparity, background_slant: scene options of :func:`render_scene`.
         lighting: an extra illumination preset over the scene (:mod:`mestereo.data.lighting`), or ``None``.
         lighting_stops: span of that preset.
         sensor: sensor-model options (``gamma``, ``noise``, ``full_well``, ``read_noise``, ``quantize``,
@@ -284,6 +298,7 @@ class ProceduralStereo(Dataset):
         layers: tuple[int, int] = (2, 5),
         min_disparity: float | None = None,
         max_disparity: float | None = None,
+        background_slant: float = 0.1,
         lighting: str | None = None,
         lighting_stops: float = 4.0,
         sensor: Mapping | None = None,
@@ -295,7 +310,8 @@ class ProceduralStereo(Dataset):
         self.size = (int(height), int(width))
         self.seed = int(seed)
         self.scene_options = {"layers": tuple(layers), "min_disparity": min_disparity,
-                              "max_disparity": max_disparity, "stops": float(stops)}
+                              "max_disparity": max_disparity, "stops": float(stops),
+                              "background_slant": float(background_slant)}
         self.settings = ExposureSettings.create(evs, lighting, lighting_stops, response, False, sensor=sensor)
         self.transform = transform
 

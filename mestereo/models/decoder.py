@@ -94,13 +94,18 @@ class Decoder(nn.Module):
         nn.init.constant_(self.head.bias, math.log(math.expm1(init_disparity)))
         self.skip_channels = skip_channels
 
-    def forward(self, features: Sequence[torch.Tensor]) -> torch.Tensor:
+    def forward(self, features: Sequence[torch.Tensor], offset: torch.Tensor | None = None) -> torch.Tensor:
+        """``offset`` ``(B, 1, h, w)``, optional: a coarse disparity (in output units, any size) the
+        decoder refines: it is resized bilinearly and added before the softplus."""
         if len(features) != len(self.skip_channels):
             raise ValueError(f"expected {len(self.skip_channels)} feature maps, got {len(features)}")
         x = self.entry(features[-1])
         for step, skip in zip(self.steps, list(reversed(features[:-1])) + [None]):
             x = step(x, skip)
-        disparity = F.softplus(self.head(x))
+        logits = self.head(x)
+        if offset is not None:
+            logits = logits + F.interpolate(offset, size=logits.shape[-2:], mode="bilinear", align_corners=False)
+        disparity = F.softplus(logits)
         if self.upsample_disparity:
             disparity = F.interpolate(disparity, scale_factor=2.0, mode="bilinear", align_corners=False)
         return disparity

@@ -10,6 +10,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from mestereo._checks import check_float, check_range, check_shape, check_tensor
+from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
@@ -34,8 +35,8 @@ class Du2CNN(nn.Module):
     defined up to scale and shift), the RGB images, or both, feed two encoders with separate weights
     (:class:`~mestereo.DualEncoder`) whose features are multiplied element-wise at every resolution;
     the :class:`~mestereo.models.decoder.Decoder` turns them into a disparity relative to the image
-    width, scaled here to pixels. Inputs are replicate-padded to a multiple of 32 and the result is
-    cropped back, so any ``H, W >= 1`` works; device and dtype follow the input.
+    width (or to ``disparity_scale``), scaled here to pixels. Inputs are replicate-padded to a
+    multiple of 32 and the result is cropped back, so any ``H, W >= 1`` works; device and dtype follow the input.
 
     Args:
         mono: the depth-clue network (default: ``MonoDepthClues("resnet18")``). Not built and not used
@@ -49,6 +50,16 @@ class Du2CNN(nn.Module):
             ``expansions``, ``se_ratio``, ``fused``; defaults: EfficientNet-B0, unshared).
         decoder: keyword arguments of the decoder (``channels``, ``min_channels``, ``init_disparity``,
             ``upsample_disparity``).
+        disparity_scale: pixels per unit of the decoder's output. ``None`` (the default): the image
+            width, so the output is a fraction of the width, as when one model is trained across
+            resolutions. A number makes the disparities pixels whatever the width, what a network
+            that matches through a correlation (``encoder.correlation_levels``) computes; the
+            decoder's ``init_disparity`` is then a fraction of this number.
+        cost_head: ``{"level": i, "channels": c, "layers": k}``, optional: a coarse disparity from the
+            encoder's correlation at feature level ``i`` (:class:`~mestereo.models.cost_head.CostVolumeHead`,
+            a soft arg-max over the candidates) that the decoder refines instead of predicting the
+            disparity from nothing. Needs ``i`` in ``encoder["correlation_levels"]``; the decoder's
+            head then starts at zero, and ``disparity_scale=1`` keeps its softplus near the identity.
 
     Example:
         >>> net = Du2CNN(
@@ -68,13 +79,18 @@ class Du2CNN(nn.Module):
         mono_scale: float = 1.0,
         encoder: Mapping[str, Any] | None = None,
         decoder: Mapping[str, Any] | None = None,
+        disparity_scale: float | None = None,
+        cost_head: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__()
         if encoder_input not in ENCODER_INPUTS:
             raise ValueError(f"encoder_input must be one of {ENCODER_INPUTS}, got {encoder_input!r}")
         if not 0 < mono_scale <= 1:
             raise ValueError(f"mono_scale must be in (0, 1], got {mono_scale}")
+        if disparity_scale is not None and not disparity_scale > 0:
+            raise ValueError(f"disparity_scale must be a positive number of pixels or None, got {disparity_scale}")
         self.encoder_input = encoder_input
+        self.disparity_scale = None if disparity_scale is None else float(disparity_scale)
         self.mono_scale = float(mono_scale)
         self.mono = None if encoder_input == "rgb" else (mono if mono is not None else MonoDepthClues("resnet18"))
         in_channels = {"clues": 1, "rgb": 3, "rgb_clues": 4}[encoder_input]
@@ -82,6 +98,16 @@ class Du2CNN(nn.Module):
         if self.encoder.reduction > 32:
             raise ValueError(f"the encoder reduces by {self.encoder.reduction}; at most 32 is supported")
         self.decoder = Decoder(self.encoder.out_channels, **_plain(decoder))
+        self.cost_head, self.cost_level = None, None
+        if cost_head is not None:
+            options = _plain(cost_head)
+            level = int(options.pop("level", 1))
+            if str(level) not in self.encoder.correlations:
+                raise ValueError(f"cost_head level {level} has no correlation: add it to "
+                                 f"encoder.correlation_levels (now {sorted(map(int, self.encoder.correlations))})")
+            self.cost_head = CostVolumeHead(self.encoder.correlations[str(level)].max_disparity, **options)
+            self.cost_level = level
+            nn.init.zeros_(self.decoder.head.bias)  # the coarse disparity is the starting point
 
     def forward(self, pair: torch.Tensor) -> torch.Tensor:
         check_pair(pair)
@@ -90,8 +116,15 @@ class Du2CNN(nn.Module):
         # Channels-last runs the convolutions and resizes without layout conversions (much faster on CPU).
         views = views.contiguous(memory_format=torch.channels_last)
         left, right = self.encoder_inputs(views).chunk(2)
-        relative = self.decoder(self.encoder(left, right))
-        return (crop_to(relative, h, w) * w).contiguous()
+        features = self.encoder(left, right)
+        scale = w if self.disparity_scale is None else self.disparity_scale
+        coarse = None
+        if self.cost_head is not None:
+            # the correlation is the last channels of its level's features; candidates are 2**(level+1) px apart
+            cost = features[self.cost_level][:, -self.cost_head.candidates:]
+            coarse = self.cost_head(cost) * (2 ** (self.cost_level + 1) / scale)
+        relative = self.decoder(features, coarse)
+        return (crop_to(relative, h, w) * scale).contiguous()
 
     def encoder_inputs(self, views: torch.Tensor) -> torch.Tensor:
         """What the encoders see, ``(2B, C, H, W)`` for the views ``(2B, 3, H, W)`` (left images first)."""

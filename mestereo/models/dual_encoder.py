@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
 from torch import nn
 
+from mestereo.models.correlation import Correlation1D
 from mestereo.models.mbconv import ConvBNAct, FusedMBConv, MBConv
 
 # EfficientNet-B0 (Tan & Le 2019, table 1): stages 2-8 as (width, depth, kernel, stride, expansion).
@@ -100,6 +102,21 @@ class DualEncoder(nn.Module):
     weights (``encoders.0`` left, ``encoders.1`` right); with ``True`` there is one encoder,
     ``left is right``, run on both views (the siamese ablation).
 
+    The product compares the views at the same pixel only; a disparity must then be inferred from
+    the receptive fields. ``correlation_levels`` adds, at those resolutions, an explicit horizontal
+    cost volume (:class:`~mestereo.models.correlation.Correlation1D`, candidates up to
+    ``max_disparity`` pixels of the input) concatenated to the product: matching that a small
+    network cannot learn from a few minutes of CPU training (an extension beyond the paper).
+
+    Args:
+        in_channels: channels of each view's input.
+        shared_weights: one encoder for both views.
+        correlation_levels: indices of the feature maps (0 = 1/2, 1 = 1/4, ...) that also get the
+            correlation; empty (the default): the paper's product only.
+        max_disparity: largest disparity, in input pixels, the correlation scores
+            (``ceil(max_disparity / 2**(i+1))`` candidates at level ``i``).
+        **encoder_kwargs: the :class:`MBConvEncoder` layout.
+
     Shapes:
         ``left, right: (B, C, H, W)`` -> list of ``(B, out_channels[i], H / 2**(i+1), W / 2**(i+1))``.
 
@@ -107,15 +124,28 @@ class DualEncoder(nn.Module):
         >>> dual = DualEncoder(in_channels=1)
         >>> [f.shape[-1] for f in dual(torch.rand(2, 1, 64, 96), torch.rand(2, 1, 64, 96))]
         [48, 24, 12, 6, 3]
+        >>> DualEncoder(in_channels=1, correlation_levels=[1], max_disparity=64).out_channels
+        (16, 40, 40, 112, 320)
     """
 
-    def __init__(self, in_channels: int = 1, shared_weights: bool = False, **encoder_kwargs) -> None:
+    def __init__(self, in_channels: int = 1, shared_weights: bool = False, correlation_levels: Sequence[int] = (),
+                 max_disparity: int = 96, **encoder_kwargs) -> None:
         super().__init__()
         count = 1 if shared_weights else 2
         self.encoders = nn.ModuleList(MBConvEncoder(in_channels, **encoder_kwargs) for _ in range(count))
         self.shared_weights = bool(shared_weights)
-        self.out_channels = self.left.out_channels
         self.reduction = self.left.reduction
+        levels = len(self.left.out_channels)
+        correlation_levels = tuple(sorted({int(i) for i in correlation_levels}))
+        if any(not 0 <= i < levels for i in correlation_levels):
+            raise ValueError(f"correlation_levels must index the {levels} feature maps (0 ... {levels - 1}), "
+                             f"got {correlation_levels}")
+        if correlation_levels and not max_disparity >= 1:
+            raise ValueError(f"max_disparity must be at least 1 pixel, got {max_disparity}")
+        self.correlations = nn.ModuleDict({
+            str(i): Correlation1D(math.ceil(max_disparity / 2 ** (i + 1))) for i in correlation_levels})
+        self.out_channels = tuple(c + (self.correlations[str(i)].max_disparity if str(i) in self.correlations else 0)
+                                  for i, c in enumerate(self.left.out_channels))
 
     @property
     def left(self) -> MBConvEncoder:
@@ -128,6 +158,13 @@ class DualEncoder(nn.Module):
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> list[torch.Tensor]:
         if self.shared_weights:
             # One encoder: run both views as one batch.
-            both = self.left(torch.cat([left, right]))
-            return [f_l * f_r for f_l, f_r in (f.chunk(2) for f in both)]
-        return [f_l * f_r for f_l, f_r in zip(self.left(left), self.right(right))]
+            pairs = [f.chunk(2) for f in self.left(torch.cat([left, right]))]
+        else:
+            pairs = list(zip(self.left(left), self.right(right)))
+        fused = []
+        for i, (f_l, f_r) in enumerate(pairs):
+            product = f_l * f_r
+            if str(i) in self.correlations:
+                product = torch.cat([product, self.correlations[str(i)](f_l, f_r)], dim=1)
+            fused.append(product)
+        return fused

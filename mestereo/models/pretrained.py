@@ -90,10 +90,11 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             the architecture); ``None`` for the shipped ``du2cnn_compact.safetensors``.
         scale: resolution the network runs at, relative to the input (1: as it is). Any value other
             than 1 wraps the network in :class:`ScaledStereo`.
-        width: instead of ``scale``, the width in pixels the network runs at (inputs that are
-            narrower run as they are). With neither, the width of the training crops recorded with
-            the weights (the network's disparities are tied to the width it was trained at), or the
-            input as it is when there were no crops.
+        width: the width in pixels the network runs at (inputs that are narrower run as they
+            are); when given, ``scale`` is ignored. With neither: a network whose disparities are pixels
+            (``disparity_scale`` set) runs on the input as it is; one whose disparities are fractions
+            of the width runs at the width of the training crops recorded with the weights (or as it
+            is when there were no crops).
         map_location: device of the weights.
 
     Returns:
@@ -118,11 +119,10 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()
-    if width is not None and scale is not None:
-        raise ValueError(f"give scale or width, not both (got scale={scale}, width={width})")
-    if scale is not None:
+    if scale is not None and width is None:
         return net if float(scale) == 1 else ScaledStereo(net, float(scale)).eval()
-    if width is None:
+    if width is None and net.disparity_scale is None:
+        # Disparities as fractions of the width: run at the width the network was trained at.
         crop = ((info.get("train") or {}).get("augment") or {}).get("crop")
         width = None if crop is None else int(crop[1])
     return net if width is None else ScaledStereo(net, width=width).eval()

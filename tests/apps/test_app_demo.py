@@ -12,14 +12,25 @@ from mestereo.data.pfm import read_pfm
 EXPOSURES = 3
 
 
-@pytest.fixture(scope="module", params=["as shipped", "fusion=fixed"])
+# The shipped network's fused EPE (px) on the demo's sample must stay below this bound (the README's
+# training section states it beside the measured value, 3.51 px).
+SHIPPED_EPE_BOUND = 5.0
+
+SHIPPED = "as shipped"
+
+
+VARIANTS = [SHIPPED, "backend=sgbm", "backend=sgbm fusion=fixed"]
+
+
+@pytest.fixture(scope="module", params=VARIANTS)
 def demo(request, tmp_path_factory):
-    """``mestereo demo`` as shipped (SGBM, the confidence-aware fusion) and with the paper's fusion."""
+    """``mestereo demo`` as shipped (the trained Du2CNN, the confidence-aware fusion), with OpenCV's SGBM,
+    and with SGBM and the paper's fusion."""
     out = tmp_path_factory.mktemp("demo")
-    extra = [] if request.param == "as shipped" else [request.param]
+    extra = [] if request.param == SHIPPED else request.param.split()
     run = run_app("demo", *extra, f"hydra.run.dir={out}")
     assert run.code == 0, run.err
-    return out, run
+    return out, run, request.param
 
 
 def table(out):
@@ -30,7 +41,7 @@ def table(out):
 
 @pytest.mark.slow
 def test_demo_writes_every_file_and_says_where(demo):
-    out, run = demo
+    out, run, variant = demo
     for k in range(1, EXPOSURES + 1):
         for kind in ("disparity", "weight"):
             image = skio.imread(out / f"exp{k}_{kind}.png")
@@ -42,12 +53,14 @@ def test_demo_writes_every_file_and_says_where(demo):
     lines = [line for line in (out / "table.md").read_text().splitlines() if line.startswith("|")]
     assert len(lines) == 2 + EXPOSURES + 1  # header, separator, exposures, fused
     assert f"wrote {out}" in run.out
-    assert "| fused |" in run.out and ("backend=sgbm, fusion=confident" in run.out or "fusion=fixed" in run.out)
+    title = {SHIPPED: "backend=du2cnn, fusion=confident", "backend=sgbm": "backend=sgbm, fusion=confident",
+             "backend=sgbm fusion=fixed": "backend=sgbm, fusion=fixed"}[variant]
+    assert "| fused |" in run.out and f"Motorcycle: {title}" in run.out
 
 
 @pytest.mark.slow
 def test_demo_table_matches_the_written_map_and_the_shipped_ground_truth(demo):
-    out, _ = demo
+    out, _, _ = demo
     fused = read_pfm(out / "fused_disparity.pfm")
     gt = data.stereo_motorcycle()[2]
     known = np.isfinite(gt)
@@ -60,9 +73,10 @@ def test_demo_table_matches_the_written_map_and_the_shipped_ground_truth(demo):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("demo", VARIANTS[1:], indirect=True)
 def test_fused_beats_every_single_exposure_on_bad2(demo):
-    """Issue 2's requirement, with holes counted as bad, for the paper's fusion and the shipped one."""
-    out, run = demo
+    """With SGBM, holes counted as bad, for the paper's fusion and the confidence-aware one."""
+    out, run, _ = demo
     rows = table(out)
     exposures = [v for k, v in rows.items() if k != "fused"]
     assert len(exposures) == EXPOSURES
@@ -71,8 +85,17 @@ def test_fused_beats_every_single_exposure_on_bad2(demo):
     assert "beats every single exposure" in run.out
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("demo", [SHIPPED], indirect=True)
+def test_shipped_network_is_the_default_and_its_fused_epe_is_within_the_bound(demo):
+    out, _, _ = demo
+    rows = table(out)
+    assert rows["fused"]["disp_density"] == 1.0  # a network leaves no holes
+    assert math.isfinite(rows["fused"]["disp_epe"]) and rows["fused"]["disp_epe"] < SHIPPED_EPE_BOUND, rows
+
+
 def test_demo_takes_overrides(middlebury, tmp_path):
-    run = run_app("demo", "data=middlebury2014", f"data.root={middlebury}", "demo.scene=1",
+    run = run_app("demo", "backend=sgbm", "data=middlebury2014", f"data.root={middlebury}", "demo.scene=1",
                   "fusion=no_pyramid", f"hydra.run.dir={tmp_path}")
     assert run.code == 0, run.err
     assert "Beta: backend=sgbm, fusion=no_pyramid" in run.out

@@ -38,10 +38,10 @@ def layer_normalised_error(scene, warped, mask):
     return worst, torch.cat(total).mean().item()
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_warping_the_right_view_reproduces_the_left(seed):
+@pytest.mark.parametrize("seed, background_slant", [(s, 0.1) for s in range(6)] + [(s, 1.0) for s in range(3)])
+def test_warping_the_right_view_reproduces_the_left(seed, background_slant):
     # magnified textures: bilinear interpolation is then nearly exact, so the tolerance is tight
-    scene = render_scene(seed, 64, 96, texture_scale=(0.02, 0.04))
+    scene = render_scene(seed, 64, 96, texture_scale=(0.02, 0.04), background_slant=background_slant)
     warped, mask = warp_right_by(scene)
     assert mask.float().mean() > 0.6
     worst, mean = layer_normalised_error(scene, warped, mask)
@@ -91,6 +91,22 @@ def test_disparity_range_and_slanted_planes():
     assert slanted >= 5  # fronto-parallel and slanted layers both occur
 
 
+def test_background_slant_spreads_the_background_and_keeps_it_in_range():
+    def background_spread(slant):
+        spreads = []
+        for seed in range(12):
+            scene = render_scene(seed, 48, 64, min_disparity=2.0, max_disparity=40.0, background_slant=slant,
+                                 layers=(0, 0))  # the background alone: its plane is the whole image
+            d = scene["surface_disparity"][0]
+            assert d.min() >= 2.0 - 1e-4
+            spreads.append(float(d.max() - d.min()))
+        return max(spreads)
+
+    # 0.1 of the 38 px range along each axis at most; 1.0 lets a plane change by tens of pixels, like a floor
+    assert background_spread(0.1) <= 0.2 * 38 + 1e-3
+    assert background_spread(1.0) > 0.5 * 38
+
+
 def test_radiance_is_hdr_and_no_exposure_holds_the_whole_scene():
     spans = []
     for index in range(6):
@@ -131,5 +147,7 @@ def test_bad_options():
         render_scene(0, 16, 16, min_disparity=5.0, max_disparity=2.0)
     with pytest.raises(ValueError, match="layers"):
         render_scene(0, 16, 16, layers=(3, 1))
+    with pytest.raises(ValueError, match="background_slant"):
+        render_scene(0, 16, 16, background_slant=-0.5)
     with pytest.raises(ValueError, match="length"):
         ProceduralStereo(length=0)

@@ -21,12 +21,15 @@ def _tiny_mono(**kwargs) -> MonoDepthClues:
     return MonoDepthClues(**({"variant": "resnet18", "width": 8, "features": 8, "head_channels": 4} | kwargs))
 
 
-def _tiny_du2cnn(encoder_input: str = "clues", shared_weights: bool = False, freeze: bool = False) -> Du2CNN:
+def _tiny_du2cnn(encoder_input: str = "clues", shared_weights: bool = False, freeze: bool = False,
+                 correlation: bool = False) -> Du2CNN:
+    matching = {"correlation_levels": [1, 2], "max_disparity": 16} if correlation else {}
     return Du2CNN(
         _tiny_mono(freeze=freeze),
         encoder_input=encoder_input,
-        encoder=TINY_ENCODER | {"shared_weights": shared_weights},
+        encoder=TINY_ENCODER | {"shared_weights": shared_weights} | matching,
         decoder=TINY_DECODER,
+        disparity_scale=16.0 if correlation else None,
     )
 
 
@@ -38,7 +41,8 @@ def make_mono():
 
 @pytest.fixture
 def make_du2cnn():
-    """``make_du2cnn(encoder_input=..., shared_weights=..., freeze=...)``: a narrow Du2CNN."""
+    """``make_du2cnn(encoder_input=..., shared_weights=..., freeze=..., correlation=...)``: a narrow Du2CNN
+    (``correlation=True``: cost volumes at 1/4 and 1/8, disparities in pixels, as the compact config)."""
     return _tiny_du2cnn
 
 

@@ -30,6 +30,17 @@ def test_disparity_is_predicted_relative_to_the_width(make_du2cnn):
             torch.testing.assert_close(net(torch.rand(1, 2, 3, 24, w)), torch.full((1, 1, 24, w), 0.05 * w))
 
 
+def test_disparity_scale_makes_the_output_pixels_at_any_width(make_du2cnn):
+    # With disparity_scale the same constant prediction is the same number of pixels at every width.
+    net = make_du2cnn()
+    net.disparity_scale = 32.0
+    net.eval()
+    with torch.no_grad():
+        net.decoder.head.weight.zero_()
+        for w in (40, 80, 161):
+            torch.testing.assert_close(net(torch.rand(1, 2, 3, 24, w)), torch.full((1, 1, 24, w), 0.05 * 32.0))
+
+
 def test_dtype_and_device_are_preserved(make_du2cnn):
     net = make_du2cnn().double().eval()
     with torch.no_grad():
@@ -110,8 +121,9 @@ def test_shared_weights_are_one_set(make_du2cnn):
     assert sum(_grad_norms(net.encoder.left)) > 0
 
 
-def test_gradcheck_float64(make_du2cnn):
-    net = make_du2cnn().double().eval()
+@pytest.mark.parametrize("correlation", [False, True])
+def test_gradcheck_float64(make_du2cnn, correlation):
+    net = make_du2cnn(correlation=correlation).double().eval()
     pair = (0.1 + 0.8 * torch.rand(1, 2, 3, 20, 24, dtype=torch.float64)).requires_grad_()
     assert torch.autograd.gradcheck(net, (pair,), fast_mode=True)
 
@@ -139,3 +151,5 @@ def test_bad_configuration_raises():
         Du2CNN(encoder_input="depth")
     with pytest.raises(TypeError, match="unexpected keyword"):
         Du2CNN(encoder={"width": 3})
+    with pytest.raises(ValueError, match="disparity_scale must be a positive"):
+        Du2CNN(disparity_scale=0.0)

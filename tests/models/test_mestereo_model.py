@@ -92,7 +92,8 @@ def test_hydra_compact_config_with_learnable_fusion():
     assert [n for n, _ in model.fusion.named_parameters()] == ["contrast.raw", "exposure.raw", "sigma.raw"]
     net = model.du2cnn
     assert net.mono.variant == "resnet18" and not net.mono.frozen and not net.encoder.shared_weights
-    assert net.encoder_input == "clues"
+    assert net.encoder_input == "rgb_clues" and net.disparity_scale == 1.0
+    assert sorted(net.encoder.correlations) == ["1", "2"] and net.cost_level == 1
     assert tuple(cfg.model.du2cnn.encoder.widths)[-1] == net.encoder.out_channels[-1]
 
 
@@ -100,7 +101,10 @@ def test_hydra_overrides_reach_every_architectural_choice():
     cfg = compose([
         "model=du2cnn_compact",
         "model.du2cnn.encoder.shared_weights=true",
-        "model.du2cnn.encoder_input=rgb_clues",
+        "model.du2cnn.encoder_input=clues",
+        "model.du2cnn.encoder.correlation_levels=[]",
+        "model.du2cnn.cost_head=null",
+        "model.du2cnn.disparity_scale=null",
         "model.du2cnn.mono.variant=resnet34",
         "model.du2cnn.mono.freeze=true",
         "model.du2cnn.encoder.widths=[8,16,16,24,32]",
@@ -108,7 +112,8 @@ def test_hydra_overrides_reach_every_architectural_choice():
     ])
     net = instantiate(cfg.model).du2cnn
     assert net.encoder.left is net.encoder.right
-    assert net.encoder.left.stem[0].in_channels == 4
+    assert net.encoder.left.stem[0].in_channels == 1 and not net.encoder.correlations and net.cost_head is None
+    assert net.disparity_scale is None
     assert len(net.mono.pretrained.layer3) == 6 and net.mono.frozen  # ResNet-34: 6 blocks in stage 3
     assert net.encoder.out_channels == (8, 16, 16, 24, 32)
     assert net.decoder.entry[0].out_channels == 64
@@ -119,6 +124,9 @@ def test_hydra_paper_config_is_midas_v21_and_b0():
     with torch.device("meta"):  # the ResNeXt-101 clues: build the shapes only
         model = instantiate(cfg.model)
     net = model.du2cnn
+    # the paper's choices: clues only, the product only, disparities relative to the width
+    assert net.encoder_input == "clues" and not net.encoder.correlations and net.disparity_scale is None
+    assert net.cost_head is None
     assert net.mono.variant == "midas_v21" and net.mono.frozen
     assert net.encoder.out_channels == (16, 24, 40, 112, 320)
     assert sum(p.numel() for p in net.encoder.left.parameters()) == 3_595_388 - 3 * 32 * 9 + 32 * 9  # 1-channel stem

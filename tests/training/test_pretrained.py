@@ -17,8 +17,8 @@ from mestereo.models.pretrained import (
 )
 
 # EPE (px, on the half-size sample, simulated EV -2/0/+2 exposures) the shipped model must stay below:
-# measured 8.65 px when the weights were shipped (see the README's training section).
-EPE_BOUND = 12.0
+# measured 2.03 px when the weights were shipped (see the README's training section).
+EPE_BOUND = 3.0
 
 
 def half_size_sample() -> tuple[torch.Tensor, torch.Tensor]:
@@ -37,15 +37,16 @@ def test_shipped_weights_are_small_and_documented():
     assert DEFAULT_WEIGHTS.is_file() and DEFAULT_WEIGHTS.stat().st_size < 20 * 2**20
     info = read_info()
     assert info["command"].startswith("mestereo train ") and info["trained_steps"] > 0
-    assert info["train"]["augment"]["crop"] == [96, 160]  # the width the loader runs the network at
+    assert info["du2cnn"]["disparity_scale"] == 1.0  # disparities in pixels, whatever the width
 
 
 def test_shipped_weights_load_strictly():
-    net = pretrained_du2cnn(scale=1.0)
-    assert not net.training
+    net = pretrained_du2cnn()
+    assert not net.training and not isinstance(net, ScaledStereo)  # pixels: runs on the input as it is
     assert torch.isfinite(net(torch.rand(1, 2, 3, 40, 56))).all()
-    default = pretrained_du2cnn()
-    assert isinstance(default, ScaledStereo) and default.width == 160
+    half = pretrained_du2cnn(scale=0.5)
+    assert isinstance(half, ScaledStereo) and half.scale == 0.5
+    assert pretrained_du2cnn(scale=0.5, width=100).width == 100  # a width wins over a scale
 
 
 def test_fused_disparity_on_the_sample_is_finite_and_within_the_bound():
@@ -86,3 +87,24 @@ def test_classmethod_loads_the_shipped_weights():
     assert isinstance(a, MEStereoDu2CNN) and not a.training
     for (na, ta), (nb, tb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
         assert na == nb and torch.equal(ta, tb)
+
+
+def test_a_width_relative_network_runs_at_its_training_width(tmp_path):
+    """Weights whose disparities are fractions of the width (the paper's form) run at their crops' width."""
+    import json
+
+    from hydra.utils import instantiate
+    from safetensors.torch import save_file
+
+    config = {
+        "_target_": "mestereo.models.du2cnn.Du2CNN", "_convert_": "all", "encoder_input": "rgb",
+        "encoder": {"stem_channels": 8, "widths": [8, 8, 8, 8, 8], "depths": [1] * 5, "kernels": [3] * 5,
+                    "strides": [1, 2, 2, 2, 2], "expansions": [1] * 5},
+        "decoder": {"channels": 16}, "mono": {"checkpoint": None},
+    }
+    net = instantiate({k: v for k, v in config.items() if k != "mono"})
+    save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(tmp_path / "w.safetensors"))
+    (tmp_path / "w.json").write_text(json.dumps({"du2cnn": config, "train": {"augment": {"crop": [32, 48]}}}))
+    loaded = pretrained_du2cnn(tmp_path / "w.safetensors")
+    assert isinstance(loaded, ScaledStereo) and loaded.width == 48
+    assert loaded(torch.rand(1, 2, 3, 40, 96)).shape == (1, 1, 40, 96)

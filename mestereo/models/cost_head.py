@@ -1,0 +1,68 @@
+"""A coarse disparity from a correlation cost volume: aggregate the costs, then a soft arg-max over candidates."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo.models.mbconv import ConvBNAct
+
+
+def soft_argmax(logits: torch.Tensor) -> torch.Tensor:
+    """Expected candidate index under ``softmax(logits)`` over dim 1: ``(B, D, H, W)`` -> ``(B, 1, H, W)``.
+
+    A differentiable arg-max: a sharp peak at candidate ``d`` gives ``d``; a flat volume gives the
+    middle, ``(D - 1) / 2``.
+
+    Example:
+        >>> logits = torch.full((1, 5, 1, 1), -50.0)
+        >>> logits[0, 3] = 50.0
+        >>> soft_argmax(logits).flatten()
+        tensor([3.])
+    """
+    check_tensor(logits, "logits")
+    check_shape(logits, "logits", "B,D,H,W")
+    check_float(logits, "logits")
+    candidates = torch.arange(logits.shape[1], device=logits.device, dtype=logits.dtype).view(1, -1, 1, 1)
+    return (logits.softmax(dim=1) * candidates).sum(dim=1, keepdim=True)
+
+
+class CostVolumeHead(nn.Module):
+    """Correlation volume ``(B, D, H, W)`` -> disparity ``(B, 1, H, W)`` in candidate steps.
+
+    A few 3x3 convolutions aggregate the matching scores over each pixel's neighbourhood (a single
+    pixel's scores are ambiguous in flat or repetitive texture) and are added to the raw scores;
+    :func:`soft_argmax` over the ``D`` candidates gives the disparity. Multiply by the volume's
+    reduction for input pixels (:class:`~mestereo.Du2CNN` does, and refines it in the decoder).
+
+    Args:
+        candidates: ``D``, the number of candidate disparities of the volume.
+        channels: width of the aggregation convolutions.
+        layers: number of 3x3 convolutions before the one back to ``D`` scores (>= 0).
+
+    Example:
+        >>> CostVolumeHead(12)(torch.rand(2, 12, 6, 10)).shape
+        torch.Size([2, 1, 6, 10])
+    """
+
+    def __init__(self, candidates: int, channels: int = 32, layers: int = 2) -> None:
+        super().__init__()
+        if candidates < 1 or channels < 1 or layers < 0:
+            raise ValueError(f"need candidates >= 1, channels >= 1, layers >= 0; got {candidates}, {channels}, "
+                             f"{layers}")
+        blocks, width = [], candidates
+        for _ in range(layers):
+            blocks.append(ConvBNAct(width, channels, 3))
+            width = channels
+        self.aggregate = nn.Sequential(*blocks)
+        self.scores = nn.Conv2d(width, candidates, 3, padding=1)
+        # Start from the raw correlation: the aggregation adds nothing until it has learned something.
+        nn.init.zeros_(self.scores.weight)
+        nn.init.zeros_(self.scores.bias)
+        self.candidates = int(candidates)
+
+    def forward(self, cost: torch.Tensor) -> torch.Tensor:
+        if cost.ndim != 4 or cost.shape[1] != self.candidates:
+            raise ValueError(f"cost must have shape (B, {self.candidates}, H, W), got {tuple(cost.shape)}")
+        return soft_argmax(cost + self.scores(self.aggregate(cost)))

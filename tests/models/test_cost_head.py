@@ -1,0 +1,83 @@
+"""soft_argmax / CostVolumeHead, the decoder's refinement of a coarse disparity, and their place in Du2CNN."""
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from mestereo.models import Decoder, Du2CNN
+from mestereo.models.correlation import correlation_1d
+from mestereo.models.cost_head import CostVolumeHead, soft_argmax
+
+
+def test_soft_argmax_by_hand():
+    logits = torch.log(torch.tensor([0.1, 0.2, 0.3, 0.4])).view(1, 4, 1, 1)
+    assert soft_argmax(logits).item() == pytest.approx(0 * 0.1 + 1 * 0.2 + 2 * 0.3 + 3 * 0.4)
+    torch.testing.assert_close(soft_argmax(torch.zeros(2, 7, 3, 5)), torch.full((2, 1, 3, 5), 3.0))  # flat: the middle
+
+
+def test_soft_argmax_gradcheck_float64():
+    logits = torch.randn(1, 5, 2, 3, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(soft_argmax, (logits,))
+
+
+def test_head_starts_from_the_raw_correlation_and_finds_a_clean_shift():
+    g = torch.Generator().manual_seed(0)
+    right = F.normalize(torch.randn(1, 32, 6, 40, generator=g), dim=1)
+    left = torch.roll(right, 3, dims=-1)
+    cost = correlation_1d(left, right, 8) * 32 * 40  # unit vectors: a sharp, well-separated peak
+    head = CostVolumeHead(8).eval()
+    with torch.no_grad():
+        torch.testing.assert_close(head(cost), soft_argmax(cost))
+        assert torch.allclose(head(cost)[..., 8:], torch.tensor(3.0), atol=1e-3)
+
+
+def test_head_gradcheck_float64():
+    head = CostVolumeHead(6, channels=4, layers=1).double().eval()
+    torch.nn.init.normal_(head.scores.weight, std=0.1)  # away from the zero initialisation
+    cost = torch.randn(1, 6, 4, 5, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(head, (cost,))
+
+
+def test_head_bad_input():
+    with pytest.raises(ValueError, match=r"cost must have shape \(B, 6, H, W\)"):
+        CostVolumeHead(6)(torch.rand(1, 5, 4, 4))
+    with pytest.raises(ValueError, match="candidates >= 1"):
+        CostVolumeHead(0)
+
+
+def test_decoder_adds_the_offset_before_the_softplus():
+    dec = Decoder([8, 16], channels=16).eval()
+    with torch.no_grad():
+        dec.head.weight.zero_()
+        dec.head.bias.zero_()
+        feats = [torch.rand(1, 8, 8, 12), torch.rand(1, 16, 4, 6)]
+        offset = torch.full((1, 1, 2, 3), 5.0)  # any size: resized to the head's
+        torch.testing.assert_close(dec(feats, offset), torch.full((1, 1, 16, 24), float(F.softplus(torch.tensor(5.0)))))
+
+
+def test_du2cnn_refines_the_cost_volumes_disparity(make_du2cnn):
+    net = make_du2cnn(correlation=True)
+    net.cost_head = CostVolumeHead(net.encoder.correlations["1"].max_disparity, channels=8, layers=1)
+    net.cost_level = 1
+    net.disparity_scale = 1.0
+    net.eval()
+    pair = torch.rand(1, 2, 3, 32, 64)
+    with torch.no_grad():
+        net.decoder.head.weight.zero_()
+        net.decoder.head.bias.zero_()
+        out = net(pair)
+        left, right = net.encoder_inputs(pair.transpose(0, 1).flatten(0, 1)).chunk(2)
+        features = net.encoder(left, right)
+        coarse = net.cost_head(features[1][:, -net.cost_head.candidates:]) * 4  # 1/4 resolution: 4 px a step
+        expected = F.softplus(F.interpolate(coarse, size=(32, 64), mode="bilinear", align_corners=False))
+    torch.testing.assert_close(out, expected)
+
+
+def test_cost_head_needs_a_correlation_at_its_level(make_du2cnn):
+    tiny = {"stem_channels": 8, "widths": [8, 16, 16, 24, 32], "depths": [1] * 5, "kernels": [3] * 5,
+            "strides": [1, 2, 2, 2, 2], "expansions": [1, 2, 2, 2, 2]}
+    with pytest.raises(ValueError, match="cost_head level 2 has no correlation"):
+        Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1]}, cost_head={"level": 2})
+    net = Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1], "max_disparity": 32},
+                 cost_head={"level": 1, "channels": 8, "layers": 1}, disparity_scale=1.0, decoder={"channels": 32})
+    assert net.cost_head.candidates == 8 and not net.decoder.head.bias.detach().any()
