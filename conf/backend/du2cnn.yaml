@@ -1,7 +1,7 @@
 # The learned backend: Du2CNN with the shipped weights (mestereo/weights/du2cnn_compact.safetensors,
 # trained by `mestereo train experiment=du2cnn_compact_shipped`). Its disparities are pixels and it
-# learned disparities of 2-40 px, so it runs at two thirds of the input size here: the sample's 7-60 px
-# become 5-40 px. For images whose disparities already fit that range, backend.scale=1.
+# learned scenes of 2-40 px (backgrounds slanting further), so it runs at two thirds of the input size
+# here: the sample's 7-60 px become 5-40 px. For images whose disparities already fit, backend.scale=1.
 _target_: mestereo.models.pretrained.pretrained_du2cnn
 weights: null          # a .safetensors file from `mestereo train train.export=...`, or a train run folder; null: shipped
 scale: 0.67            # resolution the network runs at, relative to the input (1: as it is)

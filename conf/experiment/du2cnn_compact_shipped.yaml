@@ -2,19 +2,15 @@
 # The run that made the shipped weights mestereo/weights/du2cnn_compact.safetensors (2-core CPU, 1 thread
 # + 1 data worker, under 60 min):
 #   mestereo train experiment=du2cnn_compact_shipped
-# Procedural scenes of 128x192 with disparities of 2-40 px and strongly slanted backgrounds, 3 exposures
-# rendered, 2 of them (re-exposed) per item, 96x160 crops. Its disparities are pixels: conf/backend/du2cnn.yaml runs it at half size, where
-# the sample's 7-60 px become 4-30 px, inside the trained range.
+# Procedural scenes of 128x192 with disparities of 2-40 px (slanted backgrounds reach up to ~64 px at a
+# corner: 3 % of the pixels lie above 40), 3 exposures rendered, 2 of them (re-exposed) per item, 96x160
+# crops. Its disparities are pixels: conf/backend/du2cnn.yaml runs it at two thirds of the input size,
+# where the sample's 7-60 px become 5-40 px.
 defaults:
   - override /model: du2cnn_compact
   - override /fusion: fixed
 
 seed: 0
-
-model:
-  du2cnn:
-    decoder:
-      upsample_disparity: false  # the decoder the shipped weights were trained with (full-resolution feature steps)
 
 data:
   dataset:

@@ -43,4 +43,4 @@ du2cnn:
     channels: 256               # width at 1/32, halved at every x2 step
     min_channels: 8
     init_disparity: 0.5         # initial disparity, a fraction of disparity_scale (not used with a cost_head)
-    upsample_disparity: true    # decode features to 1/2, then upsample the disparity map (CPU speed)
+    upsample_disparity: false   # true: decode features to 1/2, then upsample the disparity map (faster on a CPU)

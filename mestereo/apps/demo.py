@@ -1,8 +1,8 @@
 """``mestereo demo``: the method on the embedded sample, with pictures and a table against the ground truth.
 
-Per exposure a disparity from the configured backend (OpenCV SGBM by default), the disparity fusion
-of the paper, the Mertens fusion of the left images; everything goes into Hydra's output folder and
-the table (EPE, bad-2, density of every exposure and of the fused map; holes count as bad) is
+Per exposure a disparity from the configured backend (the shipped Du2CNN by default, ``backend=sgbm``
+for OpenCV SGBM), the disparity fusion, the Mertens fusion of the left images; everything goes into
+Hydra's output folder and the table (EPE, bad-2, density of every exposure and of the fused map; holes count as bad) is
 printed. Everything comes from the config, so ``mestereo demo backend=... fusion=...`` works.
 """
 

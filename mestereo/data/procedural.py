@@ -202,7 +202,9 @@ def render_scene(
         background_slant: the background plane's disparity changes by up to this share of the
             disparity range across the image, along each axis (foreground layers: 0.1 across
             themselves); near 1 it looks like a floor or a wall at an angle. It is raised where needed
-            so that it stays at or above ``min_disparity``.
+            so that it stays at or above ``min_disparity``, and is not clipped at the top: above 0.1
+            its far corner may pass ``max_disparity``, up to ``min_disparity`` +
+            ``max(0.2 + slant, 2 slant)`` times the range (foreground layers always stay within it).
 
     Returns:
         ``{"radiance": (2, 3, H, W)`` linear float32 (left, right), ``"disparity": (1, H, W)`` left

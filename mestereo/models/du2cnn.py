@@ -102,6 +102,9 @@ class Du2CNN(nn.Module):
         if cost_head is not None:
             options = _plain(cost_head)
             level = int(options.pop("level", 1))
+            if self.disparity_scale is None:
+                raise ValueError("cost_head needs disparity_scale (pixels, e.g. 1.0): a coarse disparity divided by "
+                                 "the width would sit where the softplus is far from the identity")
             if str(level) not in self.encoder.correlations:
                 raise ValueError(f"cost_head level {level} has no correlation: add it to "
                                  f"encoder.correlation_levels (now {sorted(map(int, self.encoder.correlations))})")

@@ -104,7 +104,7 @@ class DualEncoder(nn.Module):
 
     The product compares the views at the same pixel only; a disparity must then be inferred from
     the receptive fields. ``correlation_levels`` adds, at those resolutions, an explicit horizontal
-    cost volume (:class:`~mestereo.models.correlation.Correlation1D`, candidates up to
+    cost volume (:class:`~mestereo.models.correlation.Correlation1D`, candidates covering
     ``max_disparity`` pixels of the input) concatenated to the product: matching that a small
     network cannot learn from a few minutes of CPU training (an extension beyond the paper).
 
@@ -113,8 +113,8 @@ class DualEncoder(nn.Module):
         shared_weights: one encoder for both views.
         correlation_levels: indices of the feature maps (0 = 1/2, 1 = 1/4, ...) that also get the
             correlation; empty (the default): the paper's product only.
-        max_disparity: largest disparity, in input pixels, the correlation scores
-            (``ceil(max_disparity / 2**(i+1))`` candidates at level ``i``).
+        max_disparity: the disparity range, in input pixels, the correlation covers: at level ``i``
+            ``ceil(max_disparity / 2**(i+1))`` candidates, ``2**(i+1)`` pixels apart from 0.
         **encoder_kwargs: the :class:`MBConvEncoder` layout.
 
     Shapes:

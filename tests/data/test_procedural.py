@@ -99,6 +99,7 @@ def test_background_slant_spreads_the_background_and_keeps_it_in_range():
                                  layers=(0, 0))  # the background alone: its plane is the whole image
             d = scene["surface_disparity"][0]
             assert d.min() >= 2.0 - 1e-4
+            assert d.max() <= 2.0 + max(0.2 + slant, 2 * slant) * 38 + 1e-3  # the documented upper bound
             spreads.append(float(d.max() - d.min()))
         return max(spreads)
 

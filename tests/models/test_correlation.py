@@ -53,6 +53,15 @@ def test_module_and_functional_agree_and_keep_dtype():
     torch.testing.assert_close(out, correlation_1d(left, right, 3))
 
 
+def test_channels_last_features_give_a_channels_last_volume_of_the_same_values():
+    left, right = torch.rand(2, 8, 5, 11), torch.rand(2, 8, 5, 11)
+    cl = [x.contiguous(memory_format=torch.channels_last) for x in (left, right)]
+    out = correlation_1d(*cl, 4)
+    assert out.is_contiguous(memory_format=torch.channels_last) and not out.is_contiguous()
+    assert correlation_1d(left, right, 4).is_contiguous()
+    torch.testing.assert_close(out, correlation_1d(left, right, 4))
+
+
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True])
 def test_bad_max_disparity(bad):
     with pytest.raises(ValueError, match="max_disparity"):

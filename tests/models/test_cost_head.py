@@ -45,31 +45,36 @@ def test_head_bad_input():
         CostVolumeHead(0)
 
 
-def test_decoder_adds_the_offset_before_the_softplus():
+def test_decoder_adds_the_resized_offset_before_the_softplus():
     dec = Decoder([8, 16], channels=16).eval()
     with torch.no_grad():
         dec.head.weight.zero_()
         dec.head.bias.zero_()
         feats = [torch.rand(1, 8, 8, 12), torch.rand(1, 16, 4, 6)]
-        offset = torch.full((1, 1, 2, 3), 5.0)  # any size: resized to the head's
-        torch.testing.assert_close(dec(feats, offset), torch.full((1, 1, 16, 24), float(F.softplus(torch.tensor(5.0)))))
+        offset = torch.randn(1, 1, 2, 3) * 4  # any size: resized bilinearly to the head's
+        expected = F.softplus(F.interpolate(offset, size=(16, 24), mode="bilinear", align_corners=False))
+        torch.testing.assert_close(dec(feats, offset), expected)
 
 
-def test_du2cnn_refines_the_cost_volumes_disparity(make_du2cnn):
+@pytest.mark.parametrize("disparity_scale", [1.0, 16.0])
+def test_du2cnn_refines_the_cost_volumes_disparity(make_du2cnn, disparity_scale):
     net = make_du2cnn(correlation=True)
     net.cost_head = CostVolumeHead(net.encoder.correlations["1"].max_disparity, channels=8, layers=1)
     net.cost_level = 1
-    net.disparity_scale = 1.0
+    net.disparity_scale = disparity_scale
     net.eval()
-    pair = torch.rand(1, 2, 3, 32, 64)
+    pair = torch.rand(1, 2, 3, 37, 70)  # padded to 64 x 96 inside, cropped back
     with torch.no_grad():
+        torch.nn.init.normal_(net.cost_head.scores.weight, std=0.2)  # a head that does something
         net.decoder.head.weight.zero_()
         net.decoder.head.bias.zero_()
         out = net(pair)
-        left, right = net.encoder_inputs(pair.transpose(0, 1).flatten(0, 1)).chunk(2)
+        padded = F.pad(pair.flatten(0, 1), (0, 96 - 70, 0, 64 - 37), mode="replicate").unflatten(0, (1, 2))
+        left, right = net.encoder_inputs(padded.transpose(0, 1).flatten(0, 1)).chunk(2)
         features = net.encoder(left, right)
-        coarse = net.cost_head(features[1][:, -net.cost_head.candidates:]) * 4  # 1/4 resolution: 4 px a step
-        expected = F.softplus(F.interpolate(coarse, size=(32, 64), mode="bilinear", align_corners=False))
+        coarse_px = net.cost_head(features[1][:, -net.cost_head.candidates:]) * 4  # 1/4 resolution: 4 px a step
+        units = F.interpolate(coarse_px / disparity_scale, size=(64, 96), mode="bilinear", align_corners=False)
+        expected = F.softplus(units)[..., :37, :70] * disparity_scale
     torch.testing.assert_close(out, expected)
 
 
@@ -77,7 +82,10 @@ def test_cost_head_needs_a_correlation_at_its_level(make_du2cnn):
     tiny = {"stem_channels": 8, "widths": [8, 16, 16, 24, 32], "depths": [1] * 5, "kernels": [3] * 5,
             "strides": [1, 2, 2, 2, 2], "expansions": [1, 2, 2, 2, 2]}
     with pytest.raises(ValueError, match="cost_head level 2 has no correlation"):
-        Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1]}, cost_head={"level": 2})
+        Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1]}, cost_head={"level": 2},
+               disparity_scale=1.0)
+    with pytest.raises(ValueError, match="cost_head needs disparity_scale"):
+        Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1]}, cost_head={"level": 1})
     net = Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1], "max_disparity": 32},
                  cost_head={"level": 1, "channels": 8, "layers": 1}, disparity_scale=1.0, decoder={"channels": 32})
     assert net.cost_head.candidates == 8 and not net.decoder.head.bias.detach().any()

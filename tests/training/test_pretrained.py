@@ -40,6 +40,22 @@ def test_shipped_weights_are_small_and_documented():
     assert info["du2cnn"]["disparity_scale"] == 1.0  # disparities in pixels, whatever the width
 
 
+def test_the_documented_command_composes_the_shipped_architecture():
+    """`mestereo train experiment=du2cnn_compact_shipped` builds exactly the network in the shipped JSON,
+    and so does model=du2cnn_compact (the shipped network is that config)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from mestereo.config import compose, config_dir
+
+    info = read_info()
+    with initialize_config_dir(str(config_dir()), version_base=None):
+        cfg = hydra_compose("train_app", info["command"].split()[2:])
+    assert OmegaConf.to_container(cfg.model.du2cnn, resolve=True) == info["du2cnn"]
+    assert OmegaConf.to_container(compose(["model=du2cnn_compact"]).model.du2cnn, resolve=True) == info["du2cnn"]
+
+
 def test_shipped_weights_load_strictly():
     net = pretrained_du2cnn()
     assert not net.training and not isinstance(net, ScaledStereo)  # pixels: runs on the input as it is
