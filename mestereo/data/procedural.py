@@ -109,7 +109,8 @@ class _Layers:
         slanted = torch.rand(n, generator=generator, dtype=torch.float64) < 0.6
         self.b = slanted * _uniform(generator, -0.1, 0.1, n) * span / extent_x
         self.c = slanted * _uniform(generator, -0.1, 0.1, n) * span / extent_y
-        # the background may slant more (a floor, a wall seen at an angle): up to background_slant span
+        # the background may slant more (a floor, a wall seen at an angle): up to background_slant span;
+        # scaling the shared draw keeps the default scenes (0.1) exactly as they were
         self.b[0] *= background_slant / 0.1
         self.c[0] *= background_slant / 0.1
         self.a = centre - self.b * cx - self.c * cy  # d(x, y) = a + b x + c y

@@ -22,14 +22,15 @@ def _tiny_mono(**kwargs) -> MonoDepthClues:
 
 
 def _tiny_du2cnn(encoder_input: str = "clues", shared_weights: bool = False, freeze: bool = False,
-                 correlation: bool = False) -> Du2CNN:
-    matching = {"correlation_levels": [1, 2], "max_disparity": 16} if correlation else {}
+                 correlation: bool = False, cost_head: bool = False, disparity_scale: float = 16.0) -> Du2CNN:
+    matching = {"correlation_levels": [1, 2], "max_disparity": 16} if correlation or cost_head else {}
     return Du2CNN(
         _tiny_mono(freeze=freeze),
         encoder_input=encoder_input,
         encoder=TINY_ENCODER | {"shared_weights": shared_weights} | matching,
         decoder=TINY_DECODER,
-        disparity_scale=16.0 if correlation else None,
+        disparity_scale=disparity_scale if matching else None,
+        cost_head={"level": 1, "channels": 8, "layers": 1} if cost_head else None,
     )
 
 
@@ -41,8 +42,9 @@ def make_mono():
 
 @pytest.fixture
 def make_du2cnn():
-    """``make_du2cnn(encoder_input=..., shared_weights=..., freeze=..., correlation=...)``: a narrow Du2CNN
-    (``correlation=True``: cost volumes at 1/4 and 1/8, disparities in pixels, as the compact config)."""
+    """``make_du2cnn(encoder_input=..., shared_weights=..., freeze=..., correlation=..., cost_head=...,
+    disparity_scale=...)``: a narrow Du2CNN (``correlation=True``: cost volumes at 1/4 and 1/8, disparities in
+    pixels; ``cost_head=True`` also refines the 1/4 volume's soft arg-max, as the compact config)."""
     return _tiny_du2cnn
 
 

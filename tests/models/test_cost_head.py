@@ -58,11 +58,7 @@ def test_decoder_adds_the_resized_offset_before_the_softplus():
 
 @pytest.mark.parametrize("disparity_scale", [1.0, 16.0])
 def test_du2cnn_refines_the_cost_volumes_disparity(make_du2cnn, disparity_scale):
-    net = make_du2cnn(correlation=True)
-    net.cost_head = CostVolumeHead(net.encoder.correlations["1"].max_disparity, channels=8, layers=1)
-    net.cost_level = 1
-    net.disparity_scale = disparity_scale
-    net.eval()
+    net = make_du2cnn(cost_head=True, disparity_scale=disparity_scale).eval()
     pair = torch.rand(1, 2, 3, 37, 70)  # padded to 64 x 96 inside, cropped back
     with torch.no_grad():
         torch.nn.init.normal_(net.cost_head.scores.weight, std=0.2)  # a head that does something
@@ -78,9 +74,8 @@ def test_du2cnn_refines_the_cost_volumes_disparity(make_du2cnn, disparity_scale)
     torch.testing.assert_close(out, expected)
 
 
-def test_cost_head_needs_a_correlation_at_its_level(make_du2cnn):
-    tiny = {"stem_channels": 8, "widths": [8, 16, 16, 24, 32], "depths": [1] * 5, "kernels": [3] * 5,
-            "strides": [1, 2, 2, 2, 2], "expansions": [1, 2, 2, 2, 2]}
+def test_cost_head_needs_a_correlation_at_its_level(tiny_encoder_kwargs):
+    tiny = tiny_encoder_kwargs
     with pytest.raises(ValueError, match="cost_head level 2 has no correlation"):
         Du2CNN(encoder_input="rgb", encoder=tiny | {"correlation_levels": [1]}, cost_head={"level": 2},
                disparity_scale=1.0)
