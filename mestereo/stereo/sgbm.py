@@ -29,6 +29,18 @@ def _cv2():
     return cv2
 
 
+def _ximgproc():
+    """OpenCV's ``ximgproc`` contrib module (the WLS filter), or an ImportError naming the build that has it."""
+    ximgproc = getattr(_cv2(), "ximgproc", None)
+    if ximgproc is None:
+        raise ImportError(
+            "SGBMStereo(wls=True) needs cv2.ximgproc, part of the OpenCV contrib build: "
+            "pip uninstall opencv-python-headless && pip install opencv-contrib-python-headless "
+            "(the cv extra, pip install 'mestereo[cv]', installs it)"
+        )
+    return ximgproc
+
+
 def auto_num_disparities(width: int) -> int:
     """Default range for images ``width`` px wide: ``width / 8`` rounded up to a multiple of 16."""
     return 16 * max(1, math.ceil(width / 8 / 16))
@@ -60,6 +72,18 @@ class SGBMStereo(nn.Module):
     OpenCV always runs its internal left-right check with a tolerance of at least 1 px, whatever
     ``disp12_max_diff`` (values <= 0 act as 1).
 
+    The WLS filter. With ``wls=True`` the SGBM map goes through OpenCV's left-right weighted least
+    squares filter (``cv2.ximgproc``, the opencv-contrib build): a right matcher
+    (``createRightMatcher``) gives the right view's disparity, ``createDisparityWLSFilter`` weighs
+    every pixel by its left-right agreement and smooths the map under the left image's edges
+    (``wls_lambda``: strength; ``wls_sigma``: how sharply image edges stop it). Its output is dense:
+    holes and rejected pixels are filled from their confident neighbours. A pixel counts as a hole
+    after WLS only where the filtered value is below ``min_disparity``, by the same rule as without
+    WLS: that is OpenCV's invalid value, which the filter leaves outside its region of interest (the
+    leftmost ``num_disparities`` columns, all matched with ``pad_border``). With the default
+    ``pad_border`` the map is dense (no NaN on the sample). ``right_disparity`` (and ``match``)
+    filter the mirrored, swapped pair the same way.
+
     Args:
         num_disparities: search range, a positive multiple of 16; None picks
             :func:`auto_num_disparities` from the image width (96 for the 741 px wide sample).
@@ -77,6 +101,9 @@ class SGBMStereo(nn.Module):
         mode: ``"sgbm"``, ``"hh"``, ``"3way"`` or ``"hh4"`` (see :data:`MODES`).
         color: match the RGB images (C = 3) instead of their grey levels.
         pad_border: pad on the left so that the left border gets disparities (see above).
+        wls: filter with OpenCV's left-right WLS filter (see above; needs ``cv2.ximgproc``).
+        wls_lambda: the filter's regularisation strength (OpenCV's ``lambda``), > 0.
+        wls_sigma: the filter's colour sensitivity (OpenCV's ``sigmaColor``), > 0.
 
     Example:
         >>> texture = torch.rand(1, 3, 32, 96)
@@ -101,6 +128,9 @@ class SGBMStereo(nn.Module):
         mode: str = "3way",
         color: bool = False,
         pad_border: bool = True,
+        wls: bool = False,
+        wls_lambda: float = 8000.0,
+        wls_sigma: float = 1.5,
     ) -> None:
         super().__init__()
         if num_disparities is not None and (num_disparities < 16 or num_disparities % 16):
@@ -118,6 +148,11 @@ class SGBMStereo(nn.Module):
                 raise ValueError(f"{name} must be >= 0, got {value}")
         if mode not in MODES:
             raise ValueError(f"mode must be one of {sorted(MODES)}, got {mode!r}")
+        for name, value in {"wls_lambda": wls_lambda, "wls_sigma": wls_sigma}.items():
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+        if wls:
+            _ximgproc()  # fail when built, not at the first pair
         self.num_disparities = num_disparities
         self.min_disparity = int(min_disparity)
         self.block_size = int(block_size)
@@ -131,6 +166,9 @@ class SGBMStereo(nn.Module):
         self.mode = mode
         self.color = bool(color)
         self.pad_border = bool(pad_border)
+        self.wls = bool(wls)
+        self.wls_lambda = float(wls_lambda)
+        self.wls_sigma = float(wls_sigma)
         p1_used, p2_used = self.penalties()
         if p2_used <= p1_used:
             raise ValueError(f"p2 must be greater than p1, got p1={p1_used}, p2={p2_used}")
@@ -189,12 +227,24 @@ class SGBMStereo(nn.Module):
         spec = ((0, 0), (pad, 0)) + ((0, 0),) * (left.ndim - 3)
         out = np.empty(left.shape[:3], dtype=np.float32)
         for b in range(left.shape[0]):
-            fixed = matcher.compute(np.pad(left[b], spec, mode="edge"), np.pad(right[b], spec, mode="edge"))
+            view_l, view_r = np.pad(left[b], spec, mode="edge"), np.pad(right[b], spec, mode="edge")
+            fixed = matcher.compute(view_l, view_r)
+            if self.wls:
+                fixed = self._wls_filter(matcher, fixed, view_l, view_r)
             fixed = fixed[:, pad:]
             disparity = fixed.astype(np.float32) / 16.0
             disparity[fixed < self.min_disparity * 16] = np.nan
             out[b] = disparity
         return out
+
+    def _wls_filter(self, matcher, fixed: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """OpenCV's left-right WLS filter on a 16x fixed-point left disparity, guided by ``left``."""
+        ximgproc = _ximgproc()
+        right_fixed = ximgproc.createRightMatcher(matcher).compute(right, left)
+        wls = ximgproc.createDisparityWLSFilter(matcher)
+        wls.setLambda(self.wls_lambda)
+        wls.setSigmaColor(self.wls_sigma)
+        return wls.filter(fixed, left, disparity_map_right=right_fixed)
 
     def _right_disparity(self, views: np.ndarray) -> np.ndarray:
         """Right-view disparity of uint8 views ``(B, 2, H, W[, 3])``: match the mirrored, swapped pair."""
@@ -245,5 +295,5 @@ class SGBMStereo(nn.Module):
     def extra_repr(self) -> str:
         names = ("num_disparities", "min_disparity", "block_size", "p1", "p2", "uniqueness_ratio",
                  "speckle_window_size", "speckle_range", "disp12_max_diff", "pre_filter_cap", "mode",
-                 "color", "pad_border")
+                 "color", "pad_border", "wls", "wls_lambda", "wls_sigma")
         return ", ".join(f"{name}={getattr(self, name)!r}" for name in names)

@@ -1,6 +1,7 @@
 import inspect
 import sys
 
+import numpy as np
 import pytest
 import torch
 from hydra.utils import instantiate
@@ -133,3 +134,60 @@ def test_motorcycle_sample_is_reasonable():
     m = depth_metrics(SGBMStereo()(pair.float()), torch.from_numpy(gt)[None, None])
     # Measured 1.01 px and 0.128 (holes counted as bad); the bounds catch a broken conversion or border.
     assert m["epe"].item() < 1.3 and m["bad2"].item() < 0.16 and m["density"].item() > 0.9
+
+
+def direct_opencv_wls(left, right, num, lam, sigma):
+    """SGBM + OpenCV's WLS filter called by hand on uint8 views, as a user of OpenCV alone would; px, NaN holes."""
+    import cv2
+
+    left_matcher = cv2.StereoSGBM_create(
+        minDisparity=0, numDisparities=num, blockSize=5, P1=200, P2=800, disp12MaxDiff=1, preFilterCap=63,
+        uniquenessRatio=10, speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    right_matcher = cv2.ximgproc.createRightMatcher(left_matcher)
+    wls = cv2.ximgproc.createDisparityWLSFilter(left_matcher)
+    wls.setLambda(lam)
+    wls.setSigmaColor(sigma)
+    fixed = wls.filter(left_matcher.compute(left, right), left,
+                       disparity_map_right=right_matcher.compute(right, left))
+    disparity = fixed.astype(np.float32) / 16
+    disparity[fixed < 0] = np.nan
+    return torch.from_numpy(disparity)
+
+
+def test_wls_matches_a_direct_opencv_call():
+    texture = np.random.default_rng(0).integers(0, 256, (48, 120), dtype=np.uint8)
+    texture[20:30, 40:70] = 128  # a flat patch SGBM leaves as holes, so the filter has something to fill
+    left, right = np.ascontiguousarray(texture[:, :96]), np.ascontiguousarray(texture[:, 7:103])
+    # grey views as RGB: the 8-bit conversion inside gives back exactly these values
+    pair = torch.from_numpy(np.stack([left, right])).float().div(255)[None, :, None].expand(1, 2, 3, 48, 96)
+    for lam, sigma in ((8000.0, 1.5), (500.0, 0.8)):
+        sgbm = SGBMStereo(num_disparities=16, pad_border=False, wls=True, wls_lambda=lam, wls_sigma=sigma)
+        torch.testing.assert_close(sgbm(pair)[0, 0], direct_opencv_wls(left, right, 16, lam, sigma),
+                                   equal_nan=True, rtol=0, atol=0)
+    plain = SGBMStereo(num_disparities=16)(pair)
+    filtered = SGBMStereo(num_disparities=16, wls=True)(pair)
+    assert torch.isnan(plain).any() and not torch.isnan(filtered).any()  # dense with the padded border
+    assert ((filtered[0, 0, 3:-3, 10:-3] - 7).abs() <= 1).float().mean() > 0.9
+
+
+def test_wls_right_view_and_config():
+    texture = torch.rand(1, 3, 40, 100)
+    pair = torch.stack([texture[..., :80], texture[..., 6:86]], dim=1)
+    sgbm = instantiate(compose(["backend=sgbm", "backend.wls=true", "backend.num_disparities=16"]).backend)
+    assert sgbm.wls and sgbm.wls_lambda == 8000.0 and sgbm.wls_sigma == 1.5
+    out = sgbm.match(pair)
+    torch.testing.assert_close(out["disparity"], sgbm(pair), equal_nan=True)
+    right = out["disparity_right"][0, 0]
+    assert near_shift(right[3:-3, 3:-20]) > 0.9
+
+
+def test_wls_without_ximgproc_says_which_opencv_to_install(monkeypatch):
+    import cv2
+
+    monkeypatch.delattr(cv2, "ximgproc", raising=False)
+    with pytest.raises(ImportError, match="opencv-contrib-python-headless"):
+        SGBMStereo(wls=True)
+    SGBMStereo()  # the plain matcher does not need it
+    for kwargs in ({"wls_lambda": 0.0}, {"wls_sigma": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(kwargs))):
+            SGBMStereo(**kwargs)
