@@ -21,6 +21,7 @@ from mestereo.data.folder import StereoFolder
 from mestereo.data.images import read_disparity_png, read_image
 from mestereo.data.lighting import LIGHTINGS, fill_disparity, illumination, stereo_illumination
 from mestereo.data.middlebury import Middlebury2005, Middlebury2006, Middlebury2014
+from mestereo.data.oakd import OakDPairs
 from mestereo.data.pfm import read_disparity_pfm, read_pfm, write_pfm
 from mestereo.data.procedural import ProceduralStereo, render_scene
 from mestereo.data.sample import MotorcycleSample, motorcycle_calib, sample_motorcycle
@@ -37,6 +38,7 @@ __all__ = [
     "Middlebury2014",
     "MissingDataError",
     "MotorcycleSample",
+    "OakDPairs",
     "ProceduralStereo",
     "SceneFlow",
     "SimulateExposures",
