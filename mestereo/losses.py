@@ -137,3 +137,26 @@ class DisparityLoss(nn.Module):
 
     def forward(self, pred: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor | None = None) -> torch.Tensor:
         return self.terms(pred, gt, valid)["loss"]
+
+
+def sequence_loss(estimates: torch.Tensor, gt: torch.Tensor, gamma: float = 0.9) -> torch.Tensor:
+    """Deep supervision of iterative estimates: ``sum_i gamma**(S - i) * L1(estimate_i)`` on valid pixels.
+
+    ``estimates`` ``(S, B, 1, H, W)`` are the ``S`` estimates before the final output, coarsest first
+    (the final output, weight ``gamma**0``, has its own loss); RAFT-Stereo's weighting, so the later,
+    finer estimates count most. ``gt`` ``(B, 1, H, W)``, NaN or <= 0 where unknown.
+
+    Example:
+        >>> gt = torch.full((1, 1, 2, 2), 4.0)
+        >>> float(sequence_loss(torch.stack([gt + 1, gt + 2]), gt, gamma=0.5))  # 0.25 * 1 + 0.5 * 2
+        1.25
+    """
+    if estimates.ndim != 5 or estimates.shape[1:] != gt.shape:
+        raise ValueError(f"estimates must have shape (S, *{tuple(gt.shape)}), got {tuple(estimates.shape)}")
+    if not 0 < gamma <= 1:
+        raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+    valid = torch.isfinite(gt) & (gt > 0)
+    count = valid.sum().clamp_min(1)
+    errors = torch.where(valid, (estimates - gt.nan_to_num(0.0)).abs(), torch.zeros_like(estimates))
+    weights = gamma ** torch.arange(len(estimates), 0, -1, device=gt.device, dtype=estimates.dtype)
+    return (weights * errors.flatten(1).sum(1)).sum() / count

@@ -63,7 +63,15 @@ class StereoFusionPipeline(nn.Module):
     def forward(
         self, stack: torch.Tensor, return_intermediates: bool = False
     ) -> torch.Tensor | dict[str, torch.Tensor]:
-        disparities = self.per_exposure(stack)
+        sequence = None
+        if return_intermediates and self.training and hasattr(self.backend, "sequence"):
+            # a backend that refines iteratively: every estimate, for deep supervision
+            check_stack(stack)
+            estimates = self.backend.sequence(stack.flatten(0, 1))
+            disparities = estimates[-1].unflatten(0, stack.shape[:2])
+            sequence = torch.stack(estimates[:-1]).unflatten(1, stack.shape[:2]) if len(estimates) > 1 else None
+        else:
+            disparities = self.per_exposure(stack)
         right = self.per_exposure_right(stack) if getattr(self.fusion, "needs_right", False) else None
         left = stack[:, :, 0]
         # a fusion without left-right consistency is called with the two arguments every fusion takes
@@ -73,6 +81,8 @@ class StereoFusionPipeline(nn.Module):
         if not return_intermediates:
             return fused
         out = {"disparity": fused, "disparities": disparities, "weights": weights}
+        if sequence is not None:
+            out["sequence"] = sequence
         if right is not None:
             out["disparities_right"] = right
         return out

@@ -28,29 +28,64 @@ def soft_argmax(logits: torch.Tensor) -> torch.Tensor:
     return (logits.softmax(dim=1) * candidates).sum(dim=1, keepdim=True)
 
 
+def mode_soft_argmax(logits: torch.Tensor, radius: int = 1) -> torch.Tensor:
+    """Soft arg-max restricted to the ``2 * radius + 1`` candidates around the best one: ``(B, D, H, W)`` -> ``(B, 1, H, W)``.
+
+    At a depth edge the volume has two peaks; the plain :func:`soft_argmax` lands between them (the
+    blob of a cheap network), this one seeks the stronger mode and stays sub-pixel around it (the
+    read-out CoEx uses, with a window instead of the top-k so two distant peaks are never averaged).
+
+    Example:
+        >>> logits = torch.full((1, 8, 1, 1), -20.0)
+        >>> logits[0, 1], logits[0, 6] = 5.0, 4.0  # two surfaces: the plain soft arg-max blends them
+        >>> round(float(soft_argmax(logits)), 2), round(float(mode_soft_argmax(logits)), 2)
+        (2.34, 1.0)
+    """
+    check_tensor(logits, "logits")
+    check_shape(logits, "logits", "B,D,H,W")
+    check_float(logits, "logits")
+    if isinstance(radius, bool) or int(radius) != radius or radius < 0:
+        raise ValueError(f"radius must be a non-negative integer, got {radius!r}")
+    candidates = torch.arange(logits.shape[1], device=logits.device, dtype=logits.dtype).view(1, -1, 1, 1)
+    best = logits.detach().argmax(dim=1, keepdim=True)
+    window = (candidates - best).abs() <= int(radius)
+    weights = logits.masked_fill(~window, float("-inf")).softmax(dim=1)
+    return (weights * candidates).sum(dim=1, keepdim=True)
+
+
+READOUTS = {"soft": soft_argmax, "mode": mode_soft_argmax}
+
+
 class CostVolumeHead(nn.Module):
     """Correlation volume ``(B, D, H, W)`` -> disparity ``(B, 1, H, W)`` in candidate steps.
 
     A few 3x3 convolutions aggregate the matching scores over each pixel's neighbourhood (a single
     pixel's scores are ambiguous in flat or repetitive texture) and are added to the raw scores;
-    :func:`soft_argmax` over the ``D`` candidates gives the disparity. Multiply by the volume's
+    :func:`soft_argmax` (``readout="soft"``) or :func:`mode_soft_argmax` (``"mode"``) over the ``D``
+    candidates gives the disparity. Multiply by the volume's
     reduction for input pixels (:class:`~mestereo.Du2CNN` does, and refines it in the decoder).
 
     Args:
         candidates: ``D``, the number of candidate disparities of the volume.
         channels: width of the aggregation convolutions.
         layers: number of 3x3 convolutions before the one back to ``D`` scores (>= 0).
+        readout: ``"soft"`` (every candidate) or ``"mode"`` (a window of ``radius`` around the best).
+        radius: half-width of the ``"mode"`` window.
 
     Example:
         >>> CostVolumeHead(12)(torch.rand(2, 12, 6, 10)).shape
         torch.Size([2, 1, 6, 10])
     """
 
-    def __init__(self, candidates: int, channels: int = 32, layers: int = 2) -> None:
+    def __init__(self, candidates: int, channels: int = 32, layers: int = 2, readout: str = "soft",
+                 radius: int = 1) -> None:
         super().__init__()
         if candidates < 1 or channels < 1 or layers < 0:
             raise ValueError(f"need candidates >= 1, channels >= 1, layers >= 0; got {candidates}, {channels}, "
                              f"{layers}")
+        if readout not in READOUTS:
+            raise ValueError(f"readout must be one of {sorted(READOUTS)}, got {readout!r}")
+        self.readout, self.radius = readout, int(radius)
         blocks, width = [], candidates
         for _ in range(layers):
             blocks.append(ConvBNAct(width, channels, 3))
@@ -63,6 +98,16 @@ class CostVolumeHead(nn.Module):
         self.candidates = int(candidates)
 
     def forward(self, cost: torch.Tensor) -> torch.Tensor:
+        return self.read(self.logits(cost))
+
+    def logits(self, cost: torch.Tensor) -> torch.Tensor:
+        """The aggregated scores ``(B, D, H, W)``: the raw costs plus what the convolutions add."""
         if cost.ndim != 4 or cost.shape[1] != self.candidates:
             raise ValueError(f"cost must have shape (B, {self.candidates}, H, W), got {tuple(cost.shape)}")
-        return soft_argmax(cost + self.scores(self.aggregate(cost)))
+        return cost + self.scores(self.aggregate(cost))
+
+    def read(self, logits: torch.Tensor) -> torch.Tensor:
+        """The disparity (candidate steps) of aggregated scores, by this head's read-out."""
+        if self.readout == "soft":
+            return soft_argmax(logits)
+        return mode_soft_argmax(logits, self.radius)

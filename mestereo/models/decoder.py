@@ -56,6 +56,9 @@ class Decoder(nn.Module):
             the input resolution with the last bilinear x2, instead of decoding features there (full-
             resolution convolutions on a few channels are memory-bound: on a CPU this saves about a
             fifth of the compact model's time).
+        head: build the one-channel disparity head; ``False`` for a decoder used only through
+            :meth:`features` (context features for a matching head, at the shallowest skip's resolution
+            when ``upsample_disparity``).
 
     Example:
         >>> dec = Decoder([16, 24, 40], channels=64)
@@ -71,6 +74,7 @@ class Decoder(nn.Module):
         min_channels: int = 8,
         init_disparity: float = 0.05,
         upsample_disparity: bool = False,
+        head: bool = True,
     ) -> None:
         super().__init__()
         skip_channels = tuple(int(c) for c in skip_channels)
@@ -87,22 +91,30 @@ class Decoder(nn.Module):
         skips = list(reversed(skip_channels[:-1])) + ([] if self.upsample_disparity else [None])
         widths = [max(min_channels, channels // 2**i) for i in range(len(skips) + 1)]
         self.steps = nn.ModuleList(UpBlock(widths[i], widths[i + 1], s) for i, s in enumerate(skips))
-        self.head = nn.Conv2d(widths[-1], 1, 3, padding=1)
-        # Small weights and softplus(bias) = init_disparity: the first predictions sit near the prior.
-        with torch.no_grad():
-            self.head.weight.mul_(0.1)
-        nn.init.constant_(self.head.bias, math.log(math.expm1(init_disparity)))
+        self.out_channels = widths[-1]
+        self.head = nn.Conv2d(widths[-1], 1, 3, padding=1) if head else None
+        if head:
+            # Small weights and softplus(bias) = init_disparity: the first predictions sit near the prior.
+            with torch.no_grad():
+                self.head.weight.mul_(0.1)
+            nn.init.constant_(self.head.bias, math.log(math.expm1(init_disparity)))
         self.skip_channels = skip_channels
 
-    def forward(self, features: Sequence[torch.Tensor], offset: torch.Tensor | None = None) -> torch.Tensor:
-        """``offset`` ``(B, 1, h, w)``, optional: a coarse disparity (in output units, any size) the
-        decoder refines: it is resized bilinearly and added before the softplus."""
+    def features(self, features: Sequence[torch.Tensor]) -> torch.Tensor:
+        """The decoded features ``(B, out_channels, h, w)`` before the head."""
         if len(features) != len(self.skip_channels):
             raise ValueError(f"expected {len(self.skip_channels)} feature maps, got {len(features)}")
         x = self.entry(features[-1])
         for step, skip in zip(self.steps, list(reversed(features[:-1])) + [None]):
             x = step(x, skip)
-        logits = self.head(x)
+        return x
+
+    def forward(self, features: Sequence[torch.Tensor], offset: torch.Tensor | None = None) -> torch.Tensor:
+        """``offset`` ``(B, 1, h, w)``, optional: a coarse disparity (in output units, any size) the
+        decoder refines: it is resized bilinearly and added before the softplus."""
+        if self.head is None:
+            raise RuntimeError("this decoder was built with head=False: use features()")
+        logits = self.head(self.features(features))
         if offset is not None:
             logits = logits + F.interpolate(offset, size=logits.shape[-2:], mode="bilinear", align_corners=False)
         disparity = F.softplus(logits)

@@ -13,6 +13,8 @@ from mestereo._checks import check_float, check_range, check_shape, check_tensor
 from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
+from mestereo.models.guidance import drop_hints
+from mestereo.models.matching_head import MatchingHead
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
 from mestereo.models.padding import crop_to, pad_to_multiple
 
@@ -60,6 +62,18 @@ class Du2CNN(nn.Module):
             a soft arg-max over the candidates) that the decoder refines instead of predicting the
             disparity from nothing. Needs ``i`` in ``encoder["correlation_levels"]``; the decoder's
             head then starts at zero, and ``disparity_scale=1`` keeps its softplus near the identity.
+        matching: keyword arguments of :class:`~mestereo.models.matching_head.MatchingHead`, optional:
+            the disparity comes from a siamese correlation volume at 1/4 with a mode read-out,
+            refinements on local cost lookups and convex upsampling (sharp edges, thin structures),
+            the decoder giving its context features at 1/4 instead of a disparity. Excludes
+            ``cost_head``; the output is in pixels (``disparity_scale`` is not used).
+        guidance: ``{"sgbm": {...}, "keep": [lo, hi], "none": p}``, optional (needs ``matching``): the
+            network takes hints, the left-right-checked disparity of
+            :class:`~mestereo.stereo.SGBMStereo` (its keyword arguments in ``sgbm``), computed on the fly;
+            in training a share in ``keep`` of them survives per pair and a pair gets none with
+            probability ``none``, so it learns to use them rather than to copy them.
+        hints: run the matcher and pass its hints (with ``guidance``); ``False`` runs the same weights
+            with no hints at all (as in training with probability ``none``).
 
     Example:
         >>> net = Du2CNN(
@@ -81,6 +95,9 @@ class Du2CNN(nn.Module):
         decoder: Mapping[str, Any] | None = None,
         disparity_scale: float | None = None,
         cost_head: Mapping[str, Any] | None = None,
+        matching: Mapping[str, Any] | None = None,
+        guidance: Mapping[str, Any] | None = None,
+        hints: bool = True,
     ) -> None:
         super().__init__()
         if encoder_input not in ENCODER_INPUTS:
@@ -97,8 +114,31 @@ class Du2CNN(nn.Module):
         self.encoder = DualEncoder(in_channels=in_channels, **_plain(encoder))
         if self.encoder.reduction > 32:
             raise ValueError(f"the encoder reduces by {self.encoder.reduction}; at most 32 is supported")
-        self.decoder = Decoder(self.encoder.out_channels, **_plain(decoder))
-        self.cost_head, self.cost_level = None, None
+        self.cost_head, self.cost_level, self.matching, self.hint_matcher = None, None, None, None
+        if matching is not None:
+            if cost_head is not None:
+                raise ValueError("matching and cost_head are two ways to read a disparity: give one")
+            # the decoder stops at 1/4 and hands its features to the matching head as context
+            options = {**_plain(decoder), "upsample_disparity": True, "head": False}
+            self.decoder = Decoder(self.encoder.out_channels[1:], **options)
+            options = _plain(matching)
+            if options.get("features") is None:  # match on the encoders' own features at 1/2 and 1/4
+                options["feature_channels"] = self.encoder.left.out_channels[:2]
+            self.matching = MatchingHead(self.decoder.out_channels, guided=guidance is not None, **options)
+        else:
+            self.decoder = Decoder(self.encoder.out_channels, **_plain(decoder))
+        if guidance is not None:
+            if matching is None:
+                raise ValueError("guidance needs a matching head (the hints shape its cost volume)")
+            from mestereo.stereo.sgbm import SGBMStereo
+
+            options = dict(guidance)
+            self.hint_matcher = SGBMStereo(**dict(options.pop("sgbm", None) or {}))
+            self.hint_keep = tuple(float(k) for k in options.pop("keep", (0.5, 0.8)))
+            self.hint_none = float(options.pop("none", 0.3))
+            if options:
+                raise ValueError(f"unknown guidance options {sorted(options)}; known: sgbm, keep, none")
+        self.hints = bool(hints)
         if cost_head is not None:
             options = _plain(cost_head)
             level = int(options.pop("level", 1))
@@ -113,7 +153,14 @@ class Du2CNN(nn.Module):
             nn.init.zeros_(self.decoder.head.bias)  # the coarse disparity is the starting point
 
     def forward(self, pair: torch.Tensor) -> torch.Tensor:
+        return self.sequence(pair)[-1]
+
+    def sequence(self, pair: torch.Tensor) -> list[torch.Tensor]:
+        """Every estimate ``(B, 1, H, W)`` in pixels, coarsest first and the output last (one, unless a
+        ``matching`` head refines iteratively): what deep supervision trains on."""
         check_pair(pair)
+        if self.matching is not None:
+            return self._match(pair)
         h, w = pair.shape[-2:]
         views = pad_to_multiple(pair, 32).transpose(0, 1).flatten(0, 1)  # (2B, 3, H', W'): lefts, then rights
         # Channels-last runs the convolutions and resizes without layout conversions (much faster on CPU).
@@ -127,7 +174,27 @@ class Du2CNN(nn.Module):
             cost = features[self.cost_level][:, -self.cost_head.candidates:]
             coarse = self.cost_head(cost) * (2 ** (self.cost_level + 1) / scale)
         relative = self.decoder(features, coarse)
-        return (crop_to(relative, h, w) * scale).contiguous()
+        return [(crop_to(relative, h, w) * scale).contiguous()]
+
+    def _match(self, pair: torch.Tensor) -> list[torch.Tensor]:
+        h, w = pair.shape[-2:]
+        padded = pad_to_multiple(pair, 32)
+        views = padded.transpose(0, 1).flatten(0, 1).contiguous(memory_format=torch.channels_last)
+        left, right = self.encoder_inputs(views).chunk(2)
+        pairs = self.encoder.views(left, right)
+        context = self.decoder.features(self.encoder.fuse(pairs)[1:])
+        own = len(self.matching.extractors) > 0
+        hints = None
+        if self.hint_matcher is not None and self.hints:
+            with torch.no_grad():
+                hints = self.hint_matcher(pair.float()).to(pair.dtype)
+            if self.training:
+                hints = drop_hints(hints, self.hint_keep, self.hint_none)
+            hints = F.pad(hints, (0, padded.shape[-1] - w, 0, padded.shape[-2] - h), value=float("nan"))
+        outputs = self.matching(padded[:, 0], padded[:, 1], context, hints, None if own else pairs[:2])
+        last = len(outputs) - 1
+        # disparities are >= 0: the output is clamped, the estimates deep supervision sees are not
+        return [crop_to(d.clamp(min=0) if i == last else d, h, w).contiguous() for i, d in enumerate(outputs)]
 
     def encoder_inputs(self, views: torch.Tensor) -> torch.Tensor:
         """What the encoders see, ``(2B, C, H, W)`` for the views ``(2B, 3, H, W)`` (left images first)."""

@@ -156,11 +156,17 @@ class DualEncoder(nn.Module):
         return self.encoders[-1]
 
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> list[torch.Tensor]:
+        return self.fuse(self.views(left, right))
+
+    def views(self, left: torch.Tensor, right: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Each view's features at every resolution: ``[(left, right), ...]``, shallowest first."""
         if self.shared_weights:
             # One encoder: run both views as one batch.
-            pairs = [f.chunk(2) for f in self.left(torch.cat([left, right]))]
-        else:
-            pairs = list(zip(self.left(left), self.right(right)))
+            return [f.chunk(2) for f in self.left(torch.cat([left, right]))]
+        return list(zip(self.left(left), self.right(right)))
+
+    def fuse(self, pairs: list[tuple[torch.Tensor, torch.Tensor]]) -> list[torch.Tensor]:
+        """The product (and correlation, where configured) of each resolution's pair of features."""
         fused = []
         for i, (f_l, f_r) in enumerate(pairs):
             product = f_l * f_r

@@ -81,7 +81,8 @@ class ScaledStereo(nn.Module):
 
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
-                      width: int | None = None, map_location: str | torch.device = "cpu") -> nn.Module:
+                      width: int | None = None, map_location: str | torch.device = "cpu",
+                      hints: bool | None = None) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -96,6 +97,8 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             of the width runs at the width of the training crops recorded with the weights (or as it
             is when there were no crops).
         map_location: device of the weights.
+        hints: for a network trained with ``guidance``: run its classical matcher and use the hints
+            (``True``), or run the same weights without any (``False``); ``None`` keeps the recorded setting.
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.
@@ -115,7 +118,12 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     else:
         info, state, source = read_info(path), read_state_dict(path), str(path)
     config = dict(info["du2cnn"])
-    config["mono"] = {**config["mono"], "checkpoint": None}  # the clue network's weights are in the file
+    if config.get("mono"):
+        config["mono"] = {**config["mono"], "checkpoint": None}  # the clue network's weights are in the file
+    if hints is not None:
+        if not config.get("guidance"):
+            raise ValueError(f"hints={hints}: the network of {source} was trained without guidance")
+        config["hints"] = bool(hints)
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()

@@ -30,7 +30,7 @@ from torch import nn
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from mestereo.losses import DisparityLoss
+from mestereo.losses import DisparityLoss, sequence_loss
 from mestereo.training import checkpoint as ckpt
 from mestereo.training.augment import AugmentedStereo, collate
 from mestereo.training.curves import learning_curve, prediction_grid
@@ -45,7 +45,7 @@ from mestereo.training.distributed import (
 )
 
 METRICS = "metrics.csv"
-COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "epe", "bad3", "lr", "grad_norm",
+COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3", "lr", "grad_norm",
            "pairs_per_s", "elapsed_s"]
 
 
@@ -231,6 +231,11 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         terms = loss_fn.terms(disparities.flatten(0, 1), gt.repeat_interleave(n, dim=0))
         loss = terms["loss"]
         fused_loss = torch.zeros((), device=context.device, dtype=dtype)
+        deep_loss = torch.zeros((), device=context.device, dtype=dtype)
+        if "sequence" in out and float(t.loss.get("sequence", 0.0)) > 0:
+            estimates = out["sequence"].to(dtype).flatten(1, 2)  # (S, B * N, 1, H, W)
+            deep_loss = sequence_loss(estimates, gt.repeat_interleave(n, dim=0), float(t.loss.get("gamma", 0.9)))
+            loss = loss + float(t.loss.sequence) * deep_loss
         if end_to_end:
             fused_loss = loss_fn(out["disparity"].to(dtype), gt)
             loss = loss + float(t.loss.fused) * fused_loss
@@ -245,7 +250,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         with torch.no_grad():
             epe, bad3 = pixel_errors(out["disparity"].detach().to(dtype), gt)
             logged = torch.stack([loss.detach(), terms["l1"].detach(), terms["ssim"].detach(),
-                                  terms["grad"].detach(), fused_loss.detach(), epe, bad3])
+                                  terms["grad"].detach(), fused_loss.detach(), deep_loss.detach(), epe, bad3])
             if context.distributed:
                 torch.distributed.all_reduce(logged)
                 logged /= context.world
@@ -254,7 +259,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         stop = bool(broadcast_object(stop, context)) if budget is not None else False
         if main:
             values = logged.tolist()
-            row = dict(zip(["loss", "l1", "ssim", "grad", "fused_loss", "epe", "bad3"], values))
+            row = dict(zip(["loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3"], values))
             pairs = stack.shape[0] * stack.shape[1] * context.world / max(time.monotonic() - tick, 1e-9)
             row.update(step=step, epoch=batches.epoch_of(step - 1), lr=scheduler.get_last_lr()[0],
                        grad_norm=float(grad_norm), pairs_per_s=pairs, elapsed_s=elapsed)

@@ -1,0 +1,45 @@
+# @package _global_
+# The run that trains the learned backend (conf/model/du2cnn_sharp.yaml) on procedural scenes, in chunks:
+#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.max_minutes=60
+#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.resume=runs/du2cnn_sharp
+# Each chunk stops cleanly after max_minutes and the next continues exactly where it stopped; the
+# exported weights' JSON records the commands, the steps and the machine.
+defaults:
+  - override /model: du2cnn_sharp
+  - override /fusion: fixed
+
+seed: 0
+
+data:
+  dataset:
+    length: 200000
+    height: 160
+    width: 320
+    evs: [-1.0, 0.0, 1.0]
+    min_disparity: 1.0
+    max_disparity: 90.0
+    background_slant: 0.5
+
+train:
+  max_steps: 20000
+  batch_size: 6
+  lr: 4.0e-4
+  weight_decay: 1.0e-5
+  warmup_steps: 200
+  min_lr: 0.05
+  threads: 1
+  num_workers: 1
+  checkpoint_every: 250
+  evaluate: false             # the test scene is scored afterwards, never during training
+  export: null
+  loss:
+    l1: 1.0
+    ssim: 0.5
+    grad: 0.5
+    sequence: 1.0
+    gamma: 0.9
+  augment:
+    crop: [128, 256]
+    exposures: 1
+  validation:
+    count: 8
