@@ -55,7 +55,7 @@ _EXPORTS: dict[str, str] = {
     "StereoFusionPipeline": "mestereo.pipeline",
 }
 
-_SUBPACKAGES = {"fusion", "stereo", "data", "metrics", "geometry", "models", "apps", "pipeline", "config"}
+_SUBPACKAGES = {"fusion", "stereo", "data", "metrics", "geometry", "models", "apps", "pipeline", "config", "hdr"}
 
 __all__ = sorted(_EXPORTS) + sorted(_SUBPACKAGES)
 

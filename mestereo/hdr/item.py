@@ -1,0 +1,65 @@
+"""The HDR half of 3D HDR content for a data item: the left view's radiance map, and the files beside the depth."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mestereo.hdr.calibrate import calibrate_debevec
+from mestereo.hdr.exr import have_openexr, write_exr
+from mestereo.hdr.merge import HDRMerge
+from mestereo.hdr.rgbe import write_hdr
+from mestereo.hdr.times import item_times
+from mestereo.hdr.tonemap import tonemap_reinhard
+from mestereo.image import to_unit_float
+
+STEM = "fused_radiance"
+
+
+def radiance_from_item(
+    item: Mapping, response: torch.Tensor | None = None, method: str = "debevec", view: int = 0
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Radiance map ``(3, H, W)`` of one view of an item's exposure bracket, and the response ``(256, 3)`` used.
+
+    The item's ``stereo`` ``(N, 2, 3, H, W)`` in [0, 1] is read as 8-bit levels; its exposure times
+    are ``item["times"]``, else ``2^EV`` of ``item["evs"]``. Without a ``response`` one is recovered
+    from the view itself (:func:`~mestereo.hdr.calibrate_debevec`).
+
+    Example:
+        >>> item = {"stereo": torch.rand(3, 2, 3, 20, 30), "evs": [-2.0, 0.0, 2.0]}
+        >>> radiance, response = radiance_from_item(item)
+        >>> radiance.shape, response.shape
+        (torch.Size([3, 20, 30]), torch.Size([256, 3]))
+    """
+    stack = item["stereo"]
+    if stack.ndim != 5 or stack.shape[1] != 2 or stack.shape[2] != 3:
+        raise ValueError(f"item['stereo'] must have shape (N, 2, 3, H, W), got {tuple(stack.shape)}")
+    levels = torch.round(stack[:, view].clamp(0, 1) * 255).to(torch.uint8)
+    times = item_times(item)
+    if response is None:
+        response = calibrate_debevec(levels, times)
+    with torch.no_grad():
+        radiance = HDRMerge(response, method=method)(to_unit_float(levels)[None], times)[0]
+    return radiance, response
+
+
+def save_radiance(folder: str | Path, radiance: torch.Tensor, stem: str = STEM, exr: bool | None = None) -> list[Path]:
+    """Write ``stem.hdr``, ``stem.exr`` (when ``openexr`` is installed, or ``exr=True``) and a tone-mapped ``stem.png``.
+
+    Returns the paths written. ``exr=True`` without the package raises an ``ImportError`` saying how to install it.
+    """
+    from PIL import Image
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [write_hdr(folder / f"{stem}.hdr", radiance)]
+    if exr or (exr is None and have_openexr()):
+        paths.append(write_exr(folder / f"{stem}.exr", radiance))
+    preview = tonemap_reinhard(radiance[None].float())[0]
+    png = np.round(preview.permute(1, 2, 0).cpu().numpy() * 255).astype(np.uint8)
+    Image.fromarray(png).save(folder / f"{stem}.png")
+    paths.append(folder / f"{stem}.png")
+    return paths
