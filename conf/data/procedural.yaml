@@ -12,4 +12,9 @@ dataset:
   stops: 8.0
   layers: [2, 5]
   background_slant: 0.1   # the background's disparity change across the image, as a share of the range
+  thin_structures: 0.0    # share of the foreground layers that are thin: bars/wires, meshes, perforated plates, wheels
+  thin_kinds: [bars, mesh, perforated, spokes]
+  textureless: 0.0        # share of the layers with a flat albedo
+  repetitive: 0.0         # share of the layers with stripes or a grid
+  margin: 0.0             # px the right camera sees left of its image (.inf: all); left-border pixels keep their match
   lighting: null

@@ -41,6 +41,20 @@ augment:                         # mestereo.training.augment.AugmentSettings
   noise: true
   vflip: 0.5
   hflip: 0.5                     # mirrored + swapped views; only items that carry disparity_right
+  keep_border: false             # keep the ground truth whose match falls left of the crop (data with a margin)
+  # right view only, after the crop (robustness to unequal cameras); each a probability, 0: off
+  right_vshift: 0.0              # vertical shift, uniform in [-right_vshift_max, right_vshift_max] px
+  right_vshift_max: 1.0
+  right_blur: 0.0                # Gaussian blur, sigma uniform in right_blur_sigma (px)
+  right_blur_sigma: [0.2, 1.0]
+  right_color: 0.0               # gain per channel, contrast, brightness offset
+  right_gain: [0.8, 1.2]
+  right_contrast: [0.8, 1.2]
+  right_brightness: 0.05
+  right_eraser: 0.0              # a box of the mean colour, sides this share of the crop's height, width
+  right_eraser_size: [0.15, 0.3]
+  right_noise: 0.0               # Gaussian noise of sigma right_noise_sigma
+  right_noise_sigma: 0.02
 
 validation:
   count: 4                       # held-out items scored and drawn at the end (validation.png)

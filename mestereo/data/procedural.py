@@ -16,6 +16,16 @@ bright one clips the bright layers), with a gentle shading gradient (up to one s
 surface.
 Left pixels whose scene point the right camera cannot see (hidden by a nearer layer, or outside
 the right image) get a NaN disparity.
+
+Options (all off by default, and then the scenes are exactly the plain ones): a share of the foreground
+layers becomes a *thin structure* (:data:`THIN_KINDS`: 1-4 px bars and wires at random angles, a wire
+mesh, a perforated plate, a spoked wheel), a share of the layers gets a flat albedo (textureless) or
+a periodic one (stripes, a grid). A thin structure is still one plane with an outline defined on the
+surface (its ``inside`` mask is a function of the surface point), so the closed-form inversion, the
+z-buffer and the occlusion test stay exact in both views. Every pixel is point-sampled at its
+centre: the ground truth is one plane's value (never a blend) and the radiance at a layer's edge is
+that layer's or the other's, never a mix. ``margin`` lets the right camera see that many pixels
+left of its image (rendered wider), so that left pixels near the left border keep their match.
 """
 
 from __future__ import annotations
@@ -36,6 +46,10 @@ GREY_TEXTURES = ("brick", "grass", "gravel", "camera", "moon", "text", "page", "
 NOISE_TEXTURES = 4
 ALBEDO = 0.25
 """Mean linear albedo of every texture."""
+THIN_KINDS = ("bars", "mesh", "perforated", "spokes")
+"""Thin-structure layers: 2-6 bars or wires (1-4 px wide, random angles), a wire mesh, a perforated plate, a
+spoked wheel (hub, rim and 8-40 spokes)."""
+MAX_BARS = 6
 
 
 def _square(image: torch.Tensor) -> torch.Tensor:
@@ -137,6 +151,47 @@ class _Layers:
         self.tex_scale = _uniform(generator, *texture_scale, n)  # texture pixels per image pixel
         self.tex_angle = _uniform(generator, 0, 2 * math.pi, n)
         self.tex_offset = _uniform(generator, 0, TEXTURE_SIZE, 2 * n).view(n, 2)
+        self.thin: list[tuple[int, str]] = []  # (layer, kind) of the thin structures
+        self.flat: list[int] = []  # textureless layers
+        self.periodic: list[int] = []  # stripes or grid
+
+    def add_content(self, generator, thin_structures: float, thin_kinds: Sequence[str], textureless: float,
+                    repetitive: float) -> None:
+        """Turn a share of the foreground layers into thin structures, give a share flat or periodic albedos.
+
+        Drawn after the layers' own parameters, so the layers keep their planes, gains and textures; one
+        uniform per layer decides each feature, so raising a share only adds layers to those that had it.
+        """
+        n = self.count
+        pick_thin = torch.rand(n, generator=generator, dtype=torch.float64)
+        kind = torch.randint(0, len(thin_kinds), (n,), generator=generator)
+        self.bar_count = torch.randint(2, MAX_BARS + 1, (n,), generator=generator)
+        self.bar_angle = _uniform(generator, 0, math.pi, n * MAX_BARS).view(n, MAX_BARS)
+        self.bar_offset = _uniform(generator, -0.8, 0.8, n * MAX_BARS).view(n, MAX_BARS)
+        self.bar_width = _uniform(generator, 1.0, 4.0, n * MAX_BARS).view(n, MAX_BARS)
+        self.wire = _uniform(generator, 1.0, 3.0, n)  # mesh wires and spokes, pixels
+        self.period = _uniform(generator, 5.0, 16.0, n)  # mesh and perforation pitch, pixels
+        self.hole = _uniform(generator, 0.25, 0.45, n)  # hole radius / pitch: webs of 0.1-0.5 pitch
+        self.spokes = torch.randint(8, 41, (n,), generator=generator)
+        self.hub = _uniform(generator, 0.08, 0.2, n)  # hub radius / wheel radius
+        self.rim = _uniform(generator, 2.0, 5.0, n)  # rim width, pixels
+        self.phase = _uniform(generator, 0, 2 * math.pi, n)
+        pick_surface = torch.rand(n, generator=generator, dtype=torch.float64)
+        self.pattern_kind = torch.randint(0, 2, (n,), generator=generator)  # 0 stripes, 1 grid
+        self.pattern_period = _uniform(generator, 3.0, 16.0, n)  # pixels on the surface
+        self.pattern_angle = _uniform(generator, 0, math.pi, n)
+        self.pattern_contrast = _uniform(generator, 0.4, 0.9, n)
+        self.flat_detail = _uniform(generator, 0.0, 0.05, n)  # what is left of the texture on a flat layer
+
+        self.thin = [(k, thin_kinds[int(kind[k])]) for k in range(1, n) if pick_thin[k] < thin_structures]
+        for k, name in self.thin:
+            if name == "bars":  # wires run further than a solid layer's outline
+                self.rx[k] *= 2
+                self.ry[k] *= 2
+            elif name == "spokes":  # a wheel: an elliptic outline (a circle seen at an angle)
+                self.power[k] = 2.0
+        self.flat = [k for k in range(n) if pick_surface[k] < textureless]
+        self.periodic = [k for k in range(n) if textureless <= pick_surface[k] < textureless + repetitive]
 
     def left_x(self, x_right: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """Left-image x of each layer's surface point seen at right-image (x, y): ``(L, H, W)``."""
@@ -153,10 +208,54 @@ class _Layers:
         dx, dy = x_left - self.cx.view(-1, 1, 1), y - self.cy.view(-1, 1, 1)
         u = (cos * dx + sin * dy).abs() / self.rx.view(-1, 1, 1)
         v = (-sin * dx + cos * dy).abs() / self.ry.view(-1, 1, 1)
-        p = self.power.view(-1, 1, 1)
-        inside = u**p + v**p <= 1
+        # one scalar power per layer: pow's fast paths (x*x, x*x*x) instead of a general power per pixel
+        inside = torch.stack([u[k] ** float(p) + v[k] ** float(p) for k, p in enumerate(self.power.tolist())]) <= 1
         inside[0] = True
+        for k, kind in self.thin:  # only within the outline: thin layers cost by their area
+            outline = inside[k].clone()
+            inside[k][outline] = self._structure(k, kind, x_left[k][outline], y.expand_as(outline)[outline])
         return inside
+
+    def _structure(self, k: int, kind: str, x_left: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """Which of the surface points ``x_left, y`` (same shape) of thin layer ``k`` are solid: bool."""
+        dx, dy = x_left - self.cx[k], y - self.cy[k]
+        cos, sin = math.cos(self.angle[k]), math.sin(self.angle[k])
+        u, v = cos * dx + sin * dy, -sin * dx + cos * dy  # along the layer's own axes, pixels
+        if kind == "bars":
+            reach = max(float(self.rx[k]), float(self.ry[k]))
+            solid = torch.zeros_like(dx, dtype=torch.bool)
+            for j in range(int(self.bar_count[k])):
+                angle = float(self.bar_angle[k, j])
+                across = -math.sin(angle) * dx + math.cos(angle) * dy - float(self.bar_offset[k, j]) * reach
+                solid |= across.abs() <= float(self.bar_width[k, j]) / 2
+            return solid
+        pitch = float(self.period[k])
+        if kind == "mesh":
+            wire = float(self.wire[k])
+            return (u.remainder(pitch) < wire) | (v.remainder(pitch) < wire)
+        if kind == "perforated":
+            hu, hv = u.remainder(pitch) - pitch / 2, v.remainder(pitch) - pitch / 2
+            return hu**2 + hv**2 >= (float(self.hole[k]) * pitch) ** 2
+        # spokes: a hub, a rim, and evenly spaced spokes from the centre
+        radius = ((u / self.rx[k]) ** 2 + (v / self.ry[k]) ** 2).sqrt()
+        hub = radius <= self.hub[k]
+        rim = radius >= 1 - self.rim[k] / min(self.rx[k], self.ry[k])
+        step = 2 * math.pi / int(self.spokes[k])
+        offset = (torch.atan2(v, u) - self.phase[k]).remainder(step)
+        spoke = torch.hypot(u, v) * torch.sin(torch.minimum(offset, step - offset)) <= self.wire[k] / 2
+        return hub | rim | spoke
+
+    def _pattern(self, k: int, x_left: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """The periodic albedo of layer ``k`` (stripes or a grid, two levels around ALBEDO): ``(H, W)``."""
+        cos, sin = math.cos(self.pattern_angle[k]), math.sin(self.pattern_angle[k])
+        period = float(self.pattern_period[k])
+        s = ((cos * x_left + sin * y) / period).remainder(1.0)
+        if int(self.pattern_kind[k]) == 0:
+            bright = s < 0.5
+        else:
+            t = ((-sin * x_left + cos * y) / period).remainder(1.0)
+            bright = (s < 0.25) | (t < 0.25)
+        return ALBEDO * (1 + float(self.pattern_contrast[k]) * (2 * bright.double() - 1))
 
     def visible(self, x_left: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Z-buffer: the nearest layer at each pixel and its disparity, ``(H, W)`` each."""
@@ -173,6 +272,10 @@ class _Layers:
         grid = torch.stack([tx, ty], dim=-1) * (2.0 / (TEXTURE_SIZE - 1)) - 1.0
         albedo = F.grid_sample(bank[self.texture], grid.float(), mode="bilinear", padding_mode="reflection",
                                align_corners=True)
+        for k in self.flat:
+            albedo[k] = ALBEDO + float(self.flat_detail[k]) * (albedo[k] - ALBEDO)
+        for k in self.periodic:
+            albedo[k] = self._pattern(k, x_left[k], y).float()
         log_gain = (self.log_gain.view(-1, 1, 1) + self.shade_x.view(-1, 1, 1) * (x_left - self.cx.view(-1, 1, 1))
                     + self.shade_y.view(-1, 1, 1) * (y - self.cy.view(-1, 1, 1)))
         return albedo * (self.tint.view(-1, 3, 1, 1) * torch.exp2(log_gain)[:, None]).float()
@@ -189,6 +292,11 @@ def render_scene(
     stops: float = 8.0,
     texture_scale: tuple[float, float] = (0.35, 0.8),
     background_slant: float = 0.1,
+    thin_structures: float = 0.0,
+    thin_kinds: Sequence[str] = THIN_KINDS,
+    textureless: float = 0.0,
+    repetitive: float = 0.0,
+    margin: float = 0.0,
 ) -> dict:
     """Render one random scene (deterministic in ``seed``).
 
@@ -206,6 +314,17 @@ def render_scene(
             so that it stays at or above ``min_disparity``, and is not clipped at the top: above 0.1
             its far corner may pass ``max_disparity``, up to ``min_disparity`` +
             ``max(0.2 + slant, 2 slant)`` times the range (foreground layers always stay within it).
+        thin_structures: share of the foreground layers that are thin structures, of a kind drawn from
+            ``thin_kinds`` (:data:`THIN_KINDS`); bars reach twice as far as a solid layer.
+        thin_kinds: the kinds drawn from.
+        textureless: share of the layers (background included) with a flat albedo (up to 5 % of the
+            texture's contrast left).
+        repetitive: share of the layers with a periodic albedo (stripes or a grid, 3-16 px period);
+            ``textureless + repetitive <= 1``.
+        margin: how many pixels left of its image the right camera sees (``math.inf``: all): a left
+            pixel whose match ``x - d`` falls in it keeps its ground truth. The right image is the same;
+            only the ground truth near the left border changes (exact: visibility is tested in closed
+            form on the planes, at the match's exact position).
 
     Returns:
         ``{"radiance": (2, 3, H, W)`` linear float32 (left, right), ``"disparity": (1, H, W)`` left
@@ -217,7 +336,22 @@ def render_scene(
         >>> scene = render_scene(0, 32, 48)
         >>> scene["radiance"].shape, scene["disparity"].shape
         (torch.Size([2, 3, 32, 48]), torch.Size([1, 32, 48]))
+        >>> wide = render_scene(0, 32, 48, margin=math.inf)  # the right camera sees left of its image
+        >>> bool(scene["disparity"][..., 0].isnan().all()), bool(wide["disparity"][..., 0].isnan().any())
+        (True, False)
+        >>> wheels = render_scene(0, 32, 48, thin_structures=1.0, thin_kinds=("spokes",), textureless=0.5)
     """
+    scene = _draw_layers(seed, height, width, layers=layers, min_disparity=min_disparity,
+                        max_disparity=max_disparity, stops=stops, texture_scale=texture_scale,
+                        background_slant=background_slant, thin_structures=thin_structures,
+                        thin_kinds=thin_kinds, textureless=textureless, repetitive=repetitive)
+    return _render_layers(scene, height, width, margin=margin)
+
+
+def _draw_layers(seed: int, height: int, width: int, *, layers=(2, 5), min_disparity=None, max_disparity=None,
+                stops=8.0, texture_scale=(0.35, 0.8), background_slant=0.1, thin_structures=0.0,
+                thin_kinds=THIN_KINDS, textureless=0.0, repetitive=0.0) -> _Layers:
+    """The random layers of scene ``seed`` (the options of :func:`render_scene`), not yet rendered."""
     if height < 2 or width < 2:
         raise ValueError(f"height and width must be at least 2, got {height}x{width}")
     low, high = (int(layers[0]), int(layers[1]))
@@ -227,14 +361,31 @@ def render_scene(
     max_disparity = 0.15 * width if max_disparity is None else float(max_disparity)
     if not 0 <= min_disparity < max_disparity:
         raise ValueError(f"need 0 <= min_disparity < max_disparity, got {min_disparity}, {max_disparity}")
-    generator = torch.Generator().manual_seed(int(seed))
-    bank = texture_bank()
-    count = int(torch.randint(low, high + 1, (1,), generator=generator))
     if not background_slant >= 0:
         raise ValueError(f"background_slant must be >= 0, got {background_slant}")
-    scene = _Layers(generator, height, width, count, min_disparity, max_disparity, stops, len(bank),
+    for name, share in (("thin_structures", thin_structures), ("textureless", textureless),
+                        ("repetitive", repetitive)):
+        if not 0 <= share <= 1:
+            raise ValueError(f"{name} is a share in [0, 1], got {share}")
+    if textureless + repetitive > 1:
+        raise ValueError(f"textureless + repetitive must be <= 1, got {textureless} + {repetitive}")
+    thin_kinds = tuple(thin_kinds)
+    if not thin_kinds or any(k not in THIN_KINDS for k in thin_kinds):
+        raise ValueError(f"thin_kinds must be a non-empty subset of {THIN_KINDS}, got {thin_kinds}")
+    generator = torch.Generator().manual_seed(int(seed))
+    count = int(torch.randint(low, high + 1, (1,), generator=generator))
+    scene = _Layers(generator, height, width, count, min_disparity, max_disparity, stops, len(texture_bank()),
                     texture_scale, float(background_slant))
+    if thin_structures or textureless or repetitive:  # nothing more is drawn otherwise: the plain scenes stay
+        scene.add_content(generator, float(thin_structures), thin_kinds, float(textureless), float(repetitive))
+    return scene
 
+
+def _render_layers(scene: _Layers, height: int, width: int, *, margin: float = 0.0) -> dict:
+    """Render drawn layers (:func:`draw_layers`) in both views: the output of :func:`render_scene`."""
+    if not margin >= 0:
+        raise ValueError(f"margin must be >= 0 (pixels, or math.inf), got {margin}")
+    bank = texture_bank()
     y, x = torch.meshgrid(torch.arange(height, dtype=torch.float64), torch.arange(width, dtype=torch.float64),
                           indexing="ij")
     x_left = {"left": x.expand(scene.count, -1, -1), "right": scene.left_x(x, y)}
@@ -250,7 +401,7 @@ def render_scene(
     # occlusion: the right camera sees the left pixel's point only if its z-buffer picks the same layer there
     x_right = x - left_disparity
     right_label, _ = scene.visible(scene.left_x(x_right, y), y)
-    seen = (right_label == labels[0]) & (x_right >= 0)
+    seen = (right_label == labels[0]) & (x_right >= -margin)
     ground_truth = torch.where(seen, left_disparity, torch.nan).float()
     return {
         "radiance": torch.stack(radiance).contiguous(),
@@ -276,6 +427,8 @@ class ProceduralStereo(Dataset):
         response: camera response (``"srgb"``, ``"gamma"``, ``"filmic"``).
         stops: span of the layers' radiance gains.
         layers, min_disparity, max_disparity, background_slant: scene options of :func:`render_scene`.
+        thin_structures, thin_kinds, textureless, repetitive, margin: the harder scene content and the
+            wider right view of :func:`render_scene` (all off by default).
         lighting: an extra illumination preset over the scene (:mod:`mestereo.data.lighting`), or ``None``.
         lighting_stops: span of that preset.
         sensor: sensor-model options (``gamma``, ``noise``, ``full_well``, ``read_noise``, ``quantize``,
@@ -302,6 +455,11 @@ class ProceduralStereo(Dataset):
         min_disparity: float | None = None,
         max_disparity: float | None = None,
         background_slant: float = 0.1,
+        thin_structures: float = 0.0,
+        thin_kinds: Sequence[str] = THIN_KINDS,
+        textureless: float = 0.0,
+        repetitive: float = 0.0,
+        margin: float = 0.0,
         lighting: str | None = None,
         lighting_stops: float = 4.0,
         sensor: Mapping | None = None,
@@ -314,7 +472,10 @@ class ProceduralStereo(Dataset):
         self.seed = int(seed)
         self.scene_options = {"layers": tuple(layers), "min_disparity": min_disparity,
                               "max_disparity": max_disparity, "stops": float(stops),
-                              "background_slant": float(background_slant)}
+                              "background_slant": float(background_slant),
+                              "thin_structures": float(thin_structures), "thin_kinds": tuple(thin_kinds),
+                              "textureless": float(textureless), "repetitive": float(repetitive),
+                              "margin": float(margin)}
         self.settings = ExposureSettings.create(evs, lighting, lighting_stops, response, False, sensor=sensor)
         self.transform = transform
 

@@ -9,15 +9,23 @@ process (or DataLoader worker) loads it, which makes resumed and distributed run
   (one EV offset per item, a small jitter per exposure), given fresh Poisson-Gaussian noise and a
   random camera response, and quantised (:func:`mestereo.data.simulate_stereo_exposures`);
 - crop: one window for both views and all exposures; left pixels whose match falls outside the
-  cropped right view lose their ground truth;
+  cropped right view lose their ground truth, unless ``keep_border`` (then only the item's own NaNs
+  stay: with procedural items rendered with a ``margin`` the match is in the right camera's field,
+  just left of the crop, and the ground truth is exact);
 - vertical flip: both views and the ground truth, upside down (rows stay aligned, disparities unchanged);
 - horizontal flip: both views mirrored AND swapped, so the new left view is the old right one. Its
   ground truth is the right view's disparity, so this flip is done only for items that carry
-  ``"disparity_right"`` (Middlebury 2014 ``disp1``, SceneFlow right); others get vertical flips only.
+  ``"disparity_right"`` (Middlebury 2014 ``disp1``, SceneFlow right); others get vertical flips only;
+- right view only (after the crop, the same draw for every exposure; the ground truth is kept, so the
+  network learns to match despite them): a sub-pixel vertical shift (a rectification error), a Gaussian
+  blur, a colour jitter (gain per channel, contrast, brightness), an eraser box filled with the image's
+  mean colour (a region with no match), Gaussian noise. Each has its own probability, 0 by default;
+  a feature that is off draws nothing, so the other draws stay as they were.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -28,6 +36,8 @@ from torch.utils.data import Dataset
 from mestereo.data.exposure import simulate_stereo_exposures
 
 RESPONSES = ("srgb", "gamma", "filmic")
+PROBABILITIES = ("vflip", "hflip", "right_vshift", "right_blur", "right_color", "right_eraser", "right_noise")
+RANGES = ("right_blur_sigma", "right_gain", "right_contrast", "right_eraser_size")
 
 
 @dataclass(frozen=True)
@@ -43,6 +53,17 @@ class AugmentSettings:
         noise: add fresh sensor noise when re-exposing.
         vflip: probability of a vertical flip.
         hflip: probability of a horizontal flip with a view swap (only items with ``disparity_right``).
+        keep_border: keep the ground truth of left pixels whose match falls left of the cropped right view.
+        right_vshift, right_vshift_max: probability of a vertical shift of the right view, uniform in
+            ``[-max, max]`` pixels (bilinear, border replicated).
+        right_blur, right_blur_sigma: probability of a Gaussian blur of the right view, sigma uniform in
+            the range (pixels).
+        right_color, right_gain, right_contrast, right_brightness: probability of a colour jitter of the
+            right view: a gain per channel and a contrast (about the image's mean) uniform in their
+            ranges, a brightness offset uniform in ``[-right_brightness, right_brightness]``.
+        right_eraser, right_eraser_size: probability of an eraser box on the right view, its sides uniform
+            in the range times the image's height and width, filled with the image's mean colour.
+        right_noise, right_noise_sigma: probability of Gaussian noise of that sigma on the right view.
     """
 
     crop: tuple[int, int] | None = None
@@ -53,6 +74,19 @@ class AugmentSettings:
     noise: bool = True
     vflip: float = 0.5
     hflip: float = 0.5
+    keep_border: bool = False
+    right_vshift: float = 0.0
+    right_vshift_max: float = 1.0
+    right_blur: float = 0.0
+    right_blur_sigma: tuple[float, float] = (0.2, 1.0)
+    right_color: float = 0.0
+    right_gain: tuple[float, float] = (0.8, 1.2)
+    right_contrast: tuple[float, float] = (0.8, 1.2)
+    right_brightness: float = 0.05
+    right_eraser: float = 0.0
+    right_eraser_size: tuple[float, float] = (0.15, 0.3)
+    right_noise: float = 0.0
+    right_noise_sigma: float = 0.02
 
     @classmethod
     def create(cls, options: Mapping | None) -> AugmentSettings:
@@ -70,9 +104,18 @@ class AugmentSettings:
         if bad:
             raise ValueError(f"augment.responses must be among {RESPONSES}, got {bad}")
         options["responses"] = responses
-        for key in ("vflip", "hflip"):
+        for key in PROBABILITIES:
             if key in options and not 0 <= float(options[key]) <= 1:
                 raise ValueError(f"augment.{key} is a probability in [0, 1], got {options[key]}")
+        for key in RANGES:
+            if key in options:
+                low, high = (float(v) for v in options[key])
+                if not 0 <= low <= high:
+                    raise ValueError(f"augment.{key} must be [low, high] with 0 <= low <= high, got {options[key]}")
+                options[key] = (low, high)
+        for key in ("right_vshift_max", "right_brightness", "right_noise_sigma"):
+            if key in options and not float(options[key]) >= 0:
+                raise ValueError(f"augment.{key} must be >= 0, got {options[key]}")
         if options.get("exposures") is not None and int(options["exposures"]) < 1:
             raise ValueError(f"augment.exposures must be >= 1, got {options['exposures']}")
         return cls(**options)
@@ -99,14 +142,54 @@ def reexpose(stack: torch.Tensor, evs: torch.Tensor, response: str, noise: bool,
     return torch.stack(out)
 
 
-def crop_item(stereo: torch.Tensor, disparity: torch.Tensor, top: int, left: int, height: int, width: int):
+def crop_item(stereo: torch.Tensor, disparity: torch.Tensor, top: int, left: int, height: int, width: int,
+              keep_border: bool = False):
     """Crop a stack and its left ground truth to one window; a left pixel whose match ``x - d`` falls
-    left of the window (outside the cropped right view) becomes unknown (NaN)."""
+    left of the window (outside the cropped right view) becomes unknown (NaN), unless ``keep_border``."""
     stereo = stereo[..., top : top + height, left : left + width]
     disparity = disparity[..., top : top + height, left : left + width]
-    x = torch.arange(width, dtype=disparity.dtype).view(1, 1, width)
-    disparity = torch.where(x - disparity >= 0, disparity, torch.nan)
+    if not keep_border:
+        x = torch.arange(width, dtype=disparity.dtype).view(1, 1, width)
+        disparity = torch.where(x - disparity >= 0, disparity, torch.nan)
     return stereo.contiguous(), disparity.contiguous()
+
+
+def _happens(g: torch.Generator, probability: float) -> bool:
+    """A coin of this probability; a probability of 0 draws nothing (the other draws stay as they were)."""
+    return probability > 0 and float(torch.rand(1, generator=g)) < probability
+
+
+def augment_right(stereo: torch.Tensor, settings: AugmentSettings, g: torch.Generator) -> torch.Tensor:
+    """The right-view-only augmentations of ``settings`` on a stack ``(N, 2, 3, H, W)``, drawn from ``g``;
+    the left views are returned untouched. One draw for all exposures (the same camera)."""
+    right = stereo[:, 1]
+    n, _, h, w = right.shape
+    if _happens(g, settings.right_vshift):
+        dy = float(_uniform(g, -settings.right_vshift_max, settings.right_vshift_max))
+        shift = torch.tensor([[0.0, dy]], dtype=right.dtype).expand(n, 2)
+        right = kornia.geometry.transform.translate(right, shift, mode="bilinear", padding_mode="border")
+    if _happens(g, settings.right_blur):
+        sigma = float(_uniform(g, *settings.right_blur_sigma))
+        size = 2 * math.ceil(3 * sigma) + 1
+        right = kornia.filters.gaussian_blur2d(right, (size, size), (sigma, sigma), border_type="replicate")
+    if _happens(g, settings.right_color):
+        gain = _uniform(g, *settings.right_gain, 3).to(right.dtype).view(1, 3, 1, 1)
+        contrast = float(_uniform(g, *settings.right_contrast))
+        brightness = float(_uniform(g, -settings.right_brightness, settings.right_brightness))
+        right = right * gain
+        mean = right.mean(dim=(1, 2, 3), keepdim=True)
+        right = (right - mean) * contrast + mean + brightness
+    if _happens(g, settings.right_eraser):
+        share = _uniform(g, *settings.right_eraser_size, 2)
+        bh, bw = max(1, round(float(share[0]) * h)), max(1, round(float(share[1]) * w))
+        top = int(torch.randint(h - bh + 1, (1,), generator=g))
+        left = int(torch.randint(w - bw + 1, (1,), generator=g))
+        right = right.clone()
+        right[..., top : top + bh, left : left + bw] = right.mean(dim=(2, 3), keepdim=True)
+    if _happens(g, settings.right_noise):
+        noise = torch.randn(right.shape, generator=g, dtype=torch.float64).to(right.dtype)
+        right = right + settings.right_noise_sigma * noise
+    return torch.stack([stereo[:, 0], right], dim=1)
 
 
 def augment_item(item: Mapping, settings: AugmentSettings, g: torch.Generator) -> dict:
@@ -137,7 +220,8 @@ def augment_item(item: Mapping, settings: AugmentSettings, g: torch.Generator) -
             raise ValueError(f"augment.crop {height}x{width} is larger than the images ({h}x{w})")
         top = int(torch.randint(h - height + 1, (1,), generator=g))
         left = int(torch.randint(w - width + 1, (1,), generator=g))
-        stereo, disparity = crop_item(stereo, disparity, top, left, height, width)
+        stereo, disparity = crop_item(stereo, disparity, top, left, height, width, settings.keep_border)
+    stereo = augment_right(stereo, settings, g)
     return {"stereo": stereo.clamp(0, 1), "disparity": disparity, "name": str(item.get("name", ""))}
 
 
@@ -172,7 +256,8 @@ class AugmentedStereo(Dataset):
         index, epoch = (key, 0) if isinstance(key, int) else (int(key[0]), int(key[1]))
         item = self.dataset[index]
         if not self.enabled:
-            plain = AugmentSettings(crop=self.settings.crop, exposures=None, responses=(), vflip=0.0, hflip=0.0)
+            plain = AugmentSettings(crop=self.settings.crop, exposures=None, responses=(), vflip=0.0, hflip=0.0,
+                                    keep_border=self.settings.keep_border)
             return augment_item(item, plain, sample_generator(self.seed, 0, index))
         return augment_item(item, self.settings, sample_generator(self.seed, epoch, index))
 

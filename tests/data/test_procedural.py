@@ -1,10 +1,14 @@
-"""Procedural scenes: exact ground truth (warping reproduces the left view), occlusions, HDR, the data set."""
+"""Procedural scenes: exact ground truth (warping reproduces the left view), occlusions, HDR, the data set,
+thin structures, textureless and repetitive layers, the right camera's margin."""
+
+import math
 
 import pytest
 import torch
 import torch.nn.functional as F
 
 from mestereo.data import ProceduralStereo, render_scene
+from mestereo.data.procedural import THIN_KINDS, _draw_layers, _render_layers
 
 
 def warp_right_by(scene, shift=0.0):
@@ -152,3 +156,169 @@ def test_bad_options():
         render_scene(0, 16, 16, background_slant=-0.5)
     with pytest.raises(ValueError, match="length"):
         ProceduralStereo(length=0)
+
+
+# --- harder content: thin structures, textureless and repetitive layers, the right camera's margin
+
+HARD = {"thin_structures": 1.0, "textureless": 0.3, "repetitive": 0.3}
+
+
+def near_an_edge(labels: torch.Tensor, k: int) -> torch.Tensor:
+    """Pixels of label ``k`` with a pixel of another label within 2 px (5x5 window): ``(H, W)`` bool."""
+    other = (labels != k).float()[None, None]
+    return (F.max_pool2d(other, 5, stride=1, padding=2)[0, 0] > 0) & (labels == k)
+
+
+def edge_share(scene) -> list[float]:
+    """For each foreground layer visible on 40+ left pixels, the share of them that lie near an edge."""
+    labels = scene["labels"][0, 0]
+    return [near_an_edge(labels, k).sum().item() / (labels == k).sum().item()
+            for k in labels.unique().tolist() if k > 0 and (labels == k).sum() >= 40]
+
+
+def test_new_keys_off_are_the_plain_scenes():
+    off = {"thin_structures": 0.0, "textureless": 0.0, "repetitive": 0.0, "margin": 0.0}
+    for seed in range(3):
+        plain, explicit = render_scene(seed, 40, 56), render_scene(seed, 40, 56, **off)
+        for key in plain:
+            assert torch.equal(plain[key].nan_to_num(-1.0), explicit[key].nan_to_num(-1.0)), key
+    item, explicit = ProceduralStereo(length=1, height=32, width=48)[0], ProceduralStereo(1, 32, 48, **off)[0]
+    assert torch.equal(item["stereo"], explicit["stereo"])
+    # the harder content is drawn after the layers: the background plane (where it is seen) stays the same
+    plain, hard = render_scene(5, 48, 64), render_scene(5, 48, 64, **HARD)
+    both = (plain["labels"][0, 0] == 0) & (hard["labels"][0, 0] == 0)
+    assert both.sum() > 100
+    assert torch.equal(plain["surface_disparity"][0][both], hard["surface_disparity"][0][both])
+
+
+@pytest.mark.parametrize("kind", THIN_KINDS)
+def test_thin_structures_are_thin(kind):
+    shares = []
+    for seed in range(4):
+        shares += edge_share(render_scene(seed, 96, 128, thin_structures=1.0, thin_kinds=(kind,)))
+    solid = [s for seed in range(4) for s in edge_share(render_scene(seed, 96, 128))]
+    assert len(shares) >= 4
+    # thin parts (1-4 px wide): most of a thin layer's pixels lie within 2 px of something else
+    assert sorted(shares)[len(shares) // 2] > 0.75 > 0.45 > sorted(solid)[len(solid) // 2]
+
+
+def integer_fronto_parallel(seed: int, height: int, width: int, **options):
+    """The layers of a scene with integer, fronto-parallel planes: matches fall exactly on pixel centres."""
+    scene = _draw_layers(seed, height, width, **options)
+    scene.a, scene.b, scene.c = scene.a.round(), torch.zeros_like(scene.b), torch.zeros_like(scene.c)
+    return scene
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_thin_layers_match_pixel_for_pixel_and_occlusions_are_exact(seed):
+    height, width = 64, 96
+    layers = integer_fronto_parallel(seed, height, width, layers=(3, 5), **HARD)
+    scene = _render_layers(layers, height, width)
+    d, labels, radiance = scene["disparity"][0], scene["labels"][:, 0], scene["radiance"]
+    surface = scene["surface_disparity"][0]
+    x = torch.arange(width).expand(height, width)
+    xr = x - surface.long()
+    inside = xr >= 0
+    rows = torch.arange(height).view(-1, 1).expand(height, width)
+    seen = inside.clone()
+    seen[inside] = labels[1][rows[inside], xr[inside]] == labels[0][inside]
+    assert torch.equal(~d.isnan(), seen)  # NaN exactly where the right view shows another layer or nothing
+    assert (labels[0] > 0).sum() > 200 and (~seen & inside).sum() > 20
+    # where seen, the right view at x - d is the left view, bit for bit, and d is its layer's plane alone
+    assert torch.equal(radiance[0][:, seen], radiance[1][:, rows[seen], xr[seen]])
+    assert torch.equal(surface, layers.a.float()[labels[0]])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_margin_is_a_wider_right_camera(seed):
+    height, width, margin = 48, 64, 24
+    layers = integer_fronto_parallel(seed, height, width, layers=(3, 5), max_disparity=20.0, **HARD)
+    narrow = _render_layers(layers, height, width, margin=math.inf)["disparity"][0]
+    # the same scene moved right by the margin and rendered wider: its right camera sees the margin for real
+    layers.cx = layers.cx + margin
+    wide = _render_layers(layers, height, width + margin)["disparity"][0, :, margin:]
+    assert torch.equal(narrow.isnan(), wide.isnan()) and torch.equal(narrow[~narrow.isnan()], wide[~wide.isnan()])
+    border = torch.arange(width).expand(height, width) < 20
+    assert narrow[border].isfinite().float().mean() > 0.5  # the plain scene has no match there at all
+    assert _render_layers(layers, height, width + margin)["disparity"][0, :, :4].isnan().all()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_slanted_thin_scenes_warp_exactly_and_their_ground_truth_is_planar(seed):
+    # magnified textures, no square-wave patterns: bilinear interpolation is then nearly exact (the
+    # patterns are exact too: test_thin_layers_match_pixel_for_pixel_and_occlusions_are_exact)
+    scene = render_scene(seed, 64, 96, texture_scale=(0.02, 0.04), background_slant=0.5, thin_structures=1.0,
+                         textureless=0.3)
+    warped, mask = warp_right_by(scene)
+    assert mask.float().mean() > 0.4
+    worst, mean = layer_normalised_error(scene, warped, mask)
+    assert worst < 0.01 and mean < 2e-4
+    # the ground truth of each layer is one plane a + b x + c y: no blend at edges, even on 1 px wires
+    d, labels = scene["surface_disparity"][0].double(), scene["labels"][0, 0]
+    y, x = torch.meshgrid(torch.arange(64.0, dtype=torch.float64), torch.arange(96.0, dtype=torch.float64),
+                          indexing="ij")
+    for k in labels.unique():
+        pixels = labels == k
+        design = torch.stack([torch.ones_like(x[pixels]), x[pixels], y[pixels]], dim=1)
+        plane = torch.linalg.lstsq(design, d[pixels, None]).solution
+        assert (design @ plane - d[pixels, None]).abs().max() < 1e-4
+
+
+def test_layer_edges_are_crisp_and_textureless_layers_are_flat():
+    """Flat layers vary by well under 0.2 stop between neighbours; an edge pixel matches its own layer's
+    neighbour, never a mix with the other layer (their gains differ by up to 8 stops)."""
+    for seed in range(3):
+        scene = render_scene(seed, 64, 96, thin_structures=0.5, textureless=1.0)
+        log, labels = scene["radiance"][0].mean(0).log2(), scene["labels"][0, 0]
+        same = labels[:, 1:] == labels[:, :-1]
+        step = (log[:, 1:] - log[:, :-1]).abs()
+        edge = ~same
+        assert edge.sum() > 50 and step[same].max() < 0.2
+        # an edge pixel and the pixel beyond it (same layer as the edge pixel) agree as well as inner ones do
+        inner = same[:, 1:] & edge[:, :-1]  # x+1 starts a layer that goes on at x+2
+        assert (log[:, 2:] - log[:, 1:-1]).abs()[inner].max() < 0.2
+        assert step[edge].max() > 1.0  # the edges themselves are real jumps
+
+
+def test_repetitive_layers_have_two_levels():
+    jumps, total = 0, 0
+    for seed in range(3):
+        scene = render_scene(seed, 64, 96, repetitive=1.0)
+        log, labels = scene["radiance"][0].mean(0).log2(), scene["labels"][0, 0]
+        same = labels[:, 1:] == labels[:, :-1]
+        step = (log[:, 1:] - log[:, :-1]).abs()[same]
+        assert ((step < 0.05) | (step > 1.0)).all()  # the shading between levels; contrast 0.4-0.9 across them
+        jumps, total = jumps + (step > 1.0).sum().item(), total + step.numel()
+    assert jumps > 0.05 * total  # periods of 3-16 px
+
+
+def test_wide_rendering_items_lose_no_match_to_the_border():
+    dataset = ProceduralStereo(length=3, height=48, width=64, evs=(0.0,), margin=math.inf, max_disparity=30.0, **HARD)
+    for index in range(3):
+        item = dataset[index]
+        scene = render_scene(index, 48, 64, margin=math.inf, max_disparity=30.0, **HARD)
+        assert torch.equal(item["disparity"].nan_to_num(-1.0), scene["disparity"].nan_to_num(-1.0))
+    plain = render_scene(0, 48, 64, max_disparity=30.0)["disparity"][0]
+    wide = render_scene(0, 48, 64, max_disparity=30.0, margin=math.inf)["disparity"][0]
+    assert plain[:, :2].isnan().all() and wide[:, :2].isfinite().float().mean() > 0.5
+
+
+def test_large_disparities_at_training_size():
+    scene = render_scene(1, 128, 192, min_disparity=0.0, max_disparity=96.0, margin=math.inf, **HARD)
+    known = scene["disparity"][~scene["disparity"].isnan()]
+    assert known.min() >= 0 and known.max() > 60 and known.max() <= 96.0 + 1e-3
+    warped, mask = warp_right_by(render_scene(1, 64, 96, min_disparity=0.0, max_disparity=60.0,
+                                              texture_scale=(0.02, 0.04), margin=math.inf, **HARD))
+    assert mask.float().mean() > 0.2
+
+
+def test_bad_content_options_are_named():
+    for key in ("thin_structures", "textureless", "repetitive"):
+        with pytest.raises(ValueError, match=key):
+            render_scene(0, 16, 16, **{key: 1.5})
+    with pytest.raises(ValueError, match="textureless \\+ repetitive"):
+        render_scene(0, 16, 16, textureless=0.6, repetitive=0.6)
+    with pytest.raises(ValueError, match="thin_kinds"):
+        render_scene(0, 16, 16, thin_structures=0.5, thin_kinds=("ropes",))
+    with pytest.raises(ValueError, match="margin"):
+        render_scene(0, 16, 16, margin=-1.0)
