@@ -189,10 +189,15 @@ class HDRMerge(nn.Module):
     def forward(self, stack: torch.Tensor, times) -> torch.Tensor:
         stack = _check_stack(stack)
         times = check_times(times, stack.shape[1], stack.shape[0], stack, "times")[:, :, None, None, None]
-        log_g = self.log_response().to(stack.dtype)
+        if self.learnable:
+            log_g = self.log_response().to(stack.dtype)
+            response = log_g.exp()
+        else:
+            response = self.response.to(device=stack.device, dtype=stack.dtype)
+            log_g = response.log()
         if self.method == "debevec":
             return _debevec(stack, times.log(), log_g)
-        return _robertson(stack, times, log_g.exp())
+        return _robertson(stack, times, response)
 
     def extra_repr(self) -> str:
         return f"method={self.method!r}, learnable={self.learnable}"
