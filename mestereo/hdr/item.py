@@ -20,13 +20,18 @@ STEM = "fused_radiance"
 
 
 def radiance_from_item(
-    item: Mapping, response: torch.Tensor | None = None, method: str = "debevec", view: int = 0
+    item: Mapping,
+    response: torch.Tensor | None = None,
+    method: str = "debevec",
+    view: int = 0,
+    samples: int = 70,
+    smoothness: float = 10.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Radiance map ``(3, H, W)`` of one view of an item's exposure bracket, and the response ``(256, 3)`` used.
 
     The item's ``stereo`` ``(N, 2, 3, H, W)`` in [0, 1] is read as 8-bit levels; its exposure times
     are ``item["times"]``, else ``2^EV`` of ``item["evs"]``. Without a ``response`` one is recovered
-    from the view itself (:func:`~mestereo.hdr.calibrate_debevec`).
+    from the view itself (:func:`~mestereo.hdr.calibrate_debevec` with ``samples``, ``smoothness``).
 
     Example:
         >>> item = {"stereo": torch.rand(3, 2, 3, 20, 30), "evs": [-2.0, 0.0, 2.0]}
@@ -40,7 +45,7 @@ def radiance_from_item(
     levels = torch.round(stack[:, view].clamp(0, 1) * 255).to(torch.uint8)
     times = item_times(item)
     if response is None:
-        response = calibrate_debevec(levels, times)
+        response = calibrate_debevec(levels, times, samples, smoothness)
     with torch.no_grad():
         radiance = HDRMerge(response, method=method)(to_unit_float(levels)[None], times)[0]
     return radiance, response

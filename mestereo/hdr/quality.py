@@ -1,8 +1,9 @@
 """Radiance quality where the truth is known: the sample's simulated brackets come from a known linear radiance.
 
-``python -m mestereo.hdr.quality`` prints the log-radiance PSNR of our Debevec merge, OpenCV's
-Debevec and Robertson merges (same calibrated response) and a learnable response fitted by
-gradient descent (:func:`fit_response`), each against the truth.
+``python -m mestereo.hdr.quality`` prints our agreement with OpenCV on the sample (response, merges,
+RGBE files: :func:`opencv_agreement`) and the log-radiance PSNR against the truth of our Debevec and
+Robertson merges, OpenCV's, and a learnable response fitted by gradient descent
+(:func:`fit_response`): :func:`quality_table`.
 """
 
 from __future__ import annotations
@@ -122,7 +123,57 @@ def quality_table() -> dict[str, float]:
     }
 
 
+def opencv_agreement() -> dict[str, float]:
+    """Our figures against OpenCV's on the sample's left view: response, merges, RGBE files."""
+    import tempfile
+    from pathlib import Path
+
+    import cv2
+    import numpy as np
+
+    from mestereo.data import sample_motorcycle
+    from mestereo.hdr.merge import merge_debevec, merge_robertson
+    from mestereo.hdr.rgbe import read_hdr, write_hdr
+
+    item = sample_motorcycle()
+    levels = torch.round(item["stereo"][:, 0] * 255).to(torch.uint8)
+    times = item_times(item)
+    images = [np.ascontiguousarray(x.permute(1, 2, 0).numpy()) for x in levels]
+    t32 = times.numpy().astype(np.float32)
+    ours = calibrate_debevec(levels, times).numpy()
+    ref = cv2.createCalibrateDebevec(70, 10.0, False).process(images, t32).reshape(256, 3)
+    dlog = np.log(ours) - np.log(ref)
+    figures = {
+        "calibrate: max |log g - log g_cv|, levels 1-254": float(np.abs(dlog[1:255]).max()),
+        "calibrate: OpenCV's |log g_cv(128)| (its anchor g(128) = 0 missed)": float(np.abs(np.log(ref[128])).max()),
+        "calibrate: same, OpenCV's curve shifted onto its anchor": float(np.abs(dlog - dlog[128])[1:255].max()),
+    }
+    stack = to_unit_float(levels)[None]
+    response = torch.from_numpy(ref)
+    for name, ours_merge, cv_merge in (("debevec", merge_debevec, cv2.createMergeDebevec()),
+                                       ("robertson", merge_robertson, cv2.createMergeRobertson())):
+        got = ours_merge(stack, times, response)[0].permute(1, 2, 0).numpy()
+        want = cv_merge.process(images, t32, ref.reshape(256, 1, 3))
+        rel = np.abs(got - want) / np.maximum(np.abs(want), 1e-30)
+        figures[f"merge {name}: max relative error"] = float(rel.max())
+        figures[f"merge {name}: 99th percentile relative error"] = float(np.percentile(rel, 99))
+    radiance = merge_debevec(stack, times, response)[0]
+    top = radiance.amax(0).numpy()
+    with tempfile.TemporaryDirectory() as tmp:
+        ours_file, cv_file = Path(tmp) / "ours.hdr", Path(tmp) / "cv.hdr"
+        write_hdr(ours_file, radiance)
+        cv2.imwrite(str(cv_file), np.ascontiguousarray(radiance.permute(1, 2, 0).numpy()[..., ::-1]))
+        back = read_hdr(ours_file).numpy()
+        by_cv = cv2.imread(str(ours_file), cv2.IMREAD_UNCHANGED)[..., ::-1].transpose(2, 0, 1)
+        of_cv = read_hdr(cv_file).numpy()
+    x = radiance.numpy()
+    figures["rgbe: round trip, max |error| / max(R, G, B)"] = float((np.abs(back - x) / top).max())
+    figures["rgbe: OpenCV reads ours, max |error| / max(R, G, B)"] = float((np.abs(by_cv - x) / top).max())
+    figures["rgbe: we read OpenCV's, max |error| / max(R, G, B)"] = float((np.abs(of_cv - x) / top).max())
+    return figures
+
+
 if __name__ == "__main__":
     torch.set_num_threads(1)
-    for name, value in quality_table().items():
-        print(f"{name:55s} {value:8.3f}")
+    for name, value in {**opencv_agreement(), **quality_table()}.items():
+        print(f"{name:70s} {value:.4g}")

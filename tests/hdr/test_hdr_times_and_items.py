@@ -71,3 +71,18 @@ def test_radiance_of_a_simulated_item_is_the_truth_up_to_scale(tmp_path):
     assert ((back - radiance).abs() <= radiance.amax(0) / 256 + 1e-30).all()
     png = np.asarray(Image.open(paths[1]))
     assert png.shape == (40, 50, 3) and png.dtype == np.uint8 and png.std() > 10
+
+
+@pytest.mark.parametrize("name", ["debevec", "robertson", "learnable"])
+def test_hdr_configs_compose_and_build_the_merge(name):
+    from hydra.utils import instantiate
+
+    from mestereo.config import compose
+    from mestereo.hdr import HDRMerge, ReinhardTonemap
+
+    cfg = compose([f"+hdr={name}"]).hdr
+    merge, tonemap = instantiate(cfg.merge), instantiate(cfg.tonemap)
+    assert isinstance(merge, HDRMerge) and isinstance(tonemap, ReinhardTonemap)
+    assert merge.method == ("robertson" if name == "robertson" else "debevec")
+    assert merge.learnable == (name == "learnable")
+    assert cfg.calibrate.samples == 70 and cfg.exr is None

@@ -1,0 +1,13 @@
+# The HDR half of 3D HDR content: how the left view's bracket becomes a radiance map (mestereo.hdr).
+# The response is recovered from the bracket (calibrate_debevec with these settings) and merged with Robertson's method.
+calibrate:
+  samples: 70
+  smoothness: 10.0
+merge:
+  _target_: mestereo.hdr.HDRMerge
+  method: robertson
+  learnable: false
+tonemap:
+  _target_: mestereo.hdr.ReinhardTonemap
+  key: 0.18
+exr: null  # also write .exr: null = when the openexr package is installed
