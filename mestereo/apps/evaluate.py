@@ -3,10 +3,17 @@
 Per scene it runs the configured pipeline (backend per exposure + disparity fusion) and scores each
 exposure, the fused map and a per-pixel oracle over the exposures with every metric of
 :func:`mestereo.metrics.depth_metrics` (on disparity; also on depth when the scene is calibrated),
-plus the share of oracle gain. Into Hydra's output folder it writes, as it goes, ``scenes.csv`` (one
-row per scene and method, flushed after every scene, so an interrupted run keeps every finished
-scene) and colour-mapped pictures under ``scenes/``; at the end ``summary.csv`` and ``summary.md``
-(the paper's Tables II/III layout). With no arguments it evaluates the embedded sample.
+bad-3 inside and outside the band around the ground truth's depth edges, plus the share of oracle
+gain. Beside it runs the reference, SGBM with the same fusion (``evaluate.reference``, skipped when
+the evaluated backend is that same SGBM), and reports the fused map's help and harm rates against it.
+Into Hydra's output folder it writes, as it goes, ``scenes.csv`` (one row per scene and method,
+flushed after every scene, so an interrupted run keeps every finished scene) and colour-mapped
+pictures under ``scenes/``; at the end ``summary.csv`` and ``summary.md`` (the paper's Tables II/III
+layout). With no arguments it evaluates the embedded sample.
+
+A scene without ground truth (``data=oakd``, ``data=folder``) is scored instead by its agreement
+with SGBM's left-right consistent pixels: one row per scene in ``agreement.csv``, pictures of the
+disagreement, and the per-scene table with its mean and worst scene in ``summary.md``.
 
 ``mestereo evaluate -m fusion=fixed,contrast_only`` runs one job per preset and collects them into
 ``comparison.md`` / ``comparison.csv`` in the sweep folder (see :mod:`mestereo.apps.sweep`).
@@ -14,6 +21,7 @@ scene) and colour-mapped pictures under ``scenes/``; at the end ``summary.csv`` 
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -25,15 +33,33 @@ from torch.utils.data import Dataset
 from tqdm import tqdm
 
 from mestereo.apps.errors import UserError, reporting_user_errors, user_input
-from mestereo.apps.io import choice, open_dataset, output_dir, scene_folder, write_scene_pictures
-from mestereo.apps.scene import build_method, run_scene
-from mestereo.apps.scoring import oracle_disparity, scene_rows, scene_share_rows, summarize
+from mestereo.apps.io import (
+    choice,
+    open_dataset,
+    output_dir,
+    scene_folder,
+    write_agreement_pictures,
+    write_scene_pictures,
+)
+from mestereo.apps.scene import build_method, build_reference, is_reference, run_reference, run_scene
+from mestereo.apps.scoring import (
+    agreement_row,
+    consistent_reference,
+    has_ground_truth,
+    oracle_disparity,
+    scene_rows,
+    scene_share_rows,
+    summarize,
+)
 from mestereo.apps.sweep import collect
 from mestereo.apps.tables import (
+    AGREEMENT_COLUMNS,
     SCENE_COLUMNS,
     SHARE,
     SUMMARY_COLUMNS,
     CsvLog,
+    agreement_markdown,
+    as_float,
     has_depth,
     markdown_table,
     number,
@@ -50,41 +76,89 @@ def share_table(rows: list[dict[str, object]]) -> str:
     return markdown_table(header, lines)
 
 
+HELP_HARM_NOTE = (
+    " Against SGBM with the same fusion, on SGBM's matched pixels with ground truth: the help rate is the "
+    "share where SGBM is off by more than 3 px and the fused map is not, the harm rate the reverse; "
+    "bad-3 on SGBM's holes is the fused map's, on the pixels with ground truth that SGBM left empty."
+)
+
+
+def title() -> str:
+    return f"# mestereo evaluate: data={choice('data')}, backend={choice('backend')}, fusion={choice('fusion')}"
+
+
 def summary_markdown(rows: list[dict[str, object]], summary: list[dict[str, object]], scenes: int) -> str:
     space = "depth (from each scene's calibration)" if has_depth(summary) else "disparity (px)"
     return "\n\n".join([
-        f"# mestereo evaluate: data={choice('data')}, backend={choice('backend')}, fusion={choice('fusion')}",
-        f"Mean over {scenes} scene(s). The paper's metrics (its Tables II/III) on {space}; the stereo "
-        "metrics on disparity (px). Holes count as bad in bad-k and D1 and are left out of the other "
-        "metrics (density = predicted share of the pixels with ground truth). log10 is the mean "
-        "|log10 error| (the paper's root-mean-square form is rmse_log10 in the CSV files). The oracle "
-        "picks the best exposure at every pixel; share of oracle gain = (best single exposure's bad-2 "
-        "− bad-2) / (best single exposure's bad-2 − oracle's bad-2).",
+        f"Mean over {scenes} scene(s) with ground truth. The paper's metrics (its Tables II/III) on {space}; "
+        "the stereo metrics on disparity (px). Holes count as bad in bad-k and D1 and are left out of the "
+        "other metrics (density = predicted share of the pixels with ground truth). bad-3 edge band: on the "
+        "pixels within 5 px of a ground-truth depth edge (a jump of more than 1 px between neighbours); "
+        "bad-3 rest: on the others. log10 is the mean |log10 error| (the paper's root-mean-square form is "
+        "rmse_log10 in the CSV files). The oracle picks the best exposure at every pixel; share of oracle "
+        "gain = (best single exposure's bad-2 − bad-2) / (best single exposure's bad-2 − oracle's bad-2)."
+        + (HELP_HARM_NOTE if any(math.isfinite(as_float(s.get("help_rate"))) for s in summary) else ""),
         results_markdown(summary),
         "## Share of oracle gain per scene",
         share_table(rows),
     ])
 
 
+def agreement_summary(rows: list[dict[str, object]]) -> str:
+    return "\n\n".join([
+        f"## Without ground truth: agreement with SGBM ({len(rows)} scene(s))",
+        "On the pixels where SGBM (its own left-right check, then |d_L(x) − d_R(x − d_L(x))| ≤ 1 px "
+        "against its right-view map) is consistent, where it is nearly always right: agree-2 is the share "
+        "where the fused map is within 2 px of it; SGBM consistent density is the share of pixels that "
+        "are; fused density the share of pixels the fused map fills.",
+        agreement_markdown(rows),
+    ])
+
+
+class Logs:
+    """The run's CSV files, each started when its first row comes (a data set without ground truth
+    writes no ``scenes.csv``)."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.logs: dict[str, CsvLog] = {}
+
+    def write(self, name: str, columns, rows: list[dict[str, object]]) -> None:
+        if name not in self.logs:
+            self.logs[name] = CsvLog(self.out / name, columns)
+        self.logs[name].write(rows)
+
+
 def evaluate_scene(
     cfg: DictConfig,
     dataset: Dataset,
     index: int,
-    pipeline: nn.Module,
-    image_fusion: nn.Module,
-    log: CsvLog,
+    methods: tuple[nn.Module, nn.Module, nn.Module | None, bool],
+    logs: Logs,
     out: Path,
-) -> list[dict[str, object]]:
-    """Score scene ``index``, append its rows to ``log`` (on disk when this returns), draw its pictures."""
+) -> tuple[list[dict[str, object]], list[dict[str, object]]]:
+    """Score scene ``index`` (against its ground truth, else by agreement with the reference), append its
+    rows to ``logs`` (on disk when this returns), draw its pictures. Returns its scene rows and its
+    agreement rows (one of the two empty)."""
+    pipeline, image_fusion, reference, compare = methods
     with user_input(f"scene {index + 1}"):
         item = dataset[index]
     result = run_scene(pipeline, image_fusion, item, cfg.device)
-    rows = scene_rows(result)
-    log.write(rows)
+    folder = out / "scenes" / scene_folder(index, result.name)
+    if has_ground_truth(result) or reference is None:  # no reference: scene_rows names the missing ground truth
+        sgbm = run_reference(reference, item, cfg.device)["fused"] if compare else None
+        rows = scene_rows(result, reference=sgbm)
+        logs.write("scenes.csv", SCENE_COLUMNS, rows)
+        if cfg.evaluate.pictures:
+            write_scene_pictures(folder, result, oracle_disparity(result.disparities, result.gt))
+        return rows, []
+    sgbm = run_reference(reference, item, cfg.device)
+    consistent = consistent_reference(sgbm["left"], sgbm["right"])
+    row = agreement_row(result, consistent)
+    logs.write("agreement.csv", AGREEMENT_COLUMNS, [row])
     if cfg.evaluate.pictures:
-        oracle = oracle_disparity(result.disparities, result.gt)
-        write_scene_pictures(out / "scenes" / scene_folder(index, result.name), result, oracle)
-    return rows
+        write_agreement_pictures(folder, result, consistent)
+    return [], [row]
 
 
 def run(cfg: DictConfig) -> Path:
@@ -99,22 +173,33 @@ def run(cfg: DictConfig) -> Path:
         raise UserError(f"evaluate.limit={cfg.evaluate.limit}: give a number of scenes >= 1, or null for all")
     count = len(dataset) if cfg.evaluate.limit is None else min(len(dataset), int(cfg.evaluate.limit))
     pipeline, image_fusion = build_method(cfg)
+    reference = build_reference(cfg)
+    methods = (pipeline, image_fusion, reference, reference is not None and not is_reference(cfg))
 
     out = output_dir()
-    log = CsvLog(out / "scenes.csv", SCENE_COLUMNS)
+    logs = Logs(out)
     rows: list[dict[str, object]] = []
+    agreement: list[dict[str, object]] = []
     try:
         with tqdm(range(count), desc="evaluate", unit="scene", dynamic_ncols=True) as scenes:
             for i in scenes:
-                rows.extend(evaluate_scene(cfg, dataset, i, pipeline, image_fusion, log, out))
+                scored, agreed = evaluate_scene(cfg, dataset, i, methods, logs, out)
+                rows.extend(scored)
+                agreement.extend(agreed)
     except KeyboardInterrupt:
-        print(f"interrupted: the {len({r['scene'] for r in rows})} finished scene(s) are in {log.path}")
+        finished = len({r["scene"] for r in rows}) + len(agreement)
+        print(f"interrupted: the {finished} finished scene(s) are in {', '.join(map(str, logs.logs))} of {out}")
         raise
 
-    summary = summarize(rows)
-    write_csv(out / "summary.csv", summary, SUMMARY_COLUMNS)
+    parts = [title()]
+    if rows:
+        summary = summarize(rows)
+        write_csv(out / "summary.csv", summary, SUMMARY_COLUMNS)
+        parts.append(summary_markdown(rows, summary, len({r["scene"] for r in rows})))
+    if agreement:
+        parts.append(agreement_summary(agreement))
     path = out / "summary.md"
-    path.write_text(summary_markdown(rows, summary, count) + "\n")
+    path.write_text("\n\n".join(parts) + "\n")
     print(f"\n{path.read_text()}\nwrote {out}")
     return path
 

@@ -93,3 +93,28 @@ def write_scene_pictures(
     overview = vis.grid([lefts, disps, weights, last_row])
     written.append(vis.write_png(folder / "overview.png", overview))
     return written
+
+
+#: Errors (px) shown from dark blue (0) to dark red (this value and more) in the disagreement map.
+DISAGREEMENT_SCALE = 8.0
+
+
+def write_agreement_pictures(folder: str | Path, result: SceneResult, reference: torch.Tensor) -> list[Path]:
+    """A scene without ground truth against the reference's left-right consistent pixels ``reference``
+    ``(1, H, W)`` (NaN elsewhere): the left image, the reference, the fused map (one colour scale, the
+    reference's), the disagreement ``|fused - reference|`` (0 to :data:`DISAGREEMENT_SCALE` px, black where
+    the reference has no consistent pixel) and an overview of the four. Returns the files written."""
+    folder = Path(folder)
+    vmin, vmax = vis.disparity_range(reference, result.fused, percentile=1.0)
+    # one exposure: its own left image; several: their Mertens fusion
+    image = vis.rgb(result.left[0] if result.left.shape[0] == 1 else result.fused_image)
+    ours = vis.colorize(result.fused, vmin, vmax)
+    sgbm = vis.colorize(reference, vmin, vmax)
+    disagreement = vis.colorize((result.fused - reference).abs(), 0.0, DISAGREEMENT_SCALE)
+    tiles = [("left image", image, "left.png"), ("SGBM, left-right consistent", sgbm, "sgbm_disparity.png"),
+             ("fused disparity", ours, "fused_disparity.png"),
+             (f"|fused - SGBM|, 0-{DISAGREEMENT_SCALE:g} px", disagreement, "disagreement.png")]
+    written = [vis.write_png(folder / name, tile) for _, tile, name in tiles]
+    overview = vis.grid([[(t, tile) for t, tile, _ in tiles[:2]], [(t, tile) for t, tile, _ in tiles[2:]]])
+    written.append(vis.write_png(folder / "overview.png", overview))
+    return written

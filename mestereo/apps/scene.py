@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from mestereo.apps.errors import UserError
@@ -92,6 +92,58 @@ def build_method(cfg: DictConfig) -> tuple[nn.Module, nn.Module]:
     pipeline = instantiate(cfg.pipeline).to(cfg.device).eval()
     image_fusion = instantiate(cfg.image_fusion).to(cfg.device).eval()
     return pipeline, image_fusion
+
+
+#: Backends that ``evaluate.reference`` may name (the help/harm and agreement columns say "SGBM").
+REFERENCES = ("sgbm",)
+
+
+def reference_backend(cfg: DictConfig) -> DictConfig | None:
+    """The reference backend's config (``conf/backend/<evaluate.reference>.yaml``), or ``None`` when
+    ``evaluate.reference`` is null."""
+    from mestereo.config import config_dir
+
+    name = cfg.evaluate.get("reference")
+    if name is None:
+        return None
+    if name not in REFERENCES:
+        raise UserError(f"evaluate.reference={name}: give one of {', '.join(REFERENCES)}, or null to skip it")
+    return OmegaConf.load(config_dir() / "backend" / f"{name}.yaml")
+
+
+def build_reference(cfg: DictConfig) -> nn.Module | None:
+    """The reference pipeline: the ``evaluate.reference`` backend with the evaluated fusion, in evaluation
+    mode on ``cfg.device``; ``None`` when ``evaluate.reference`` is null."""
+    from mestereo.pipeline import StereoFusionPipeline
+
+    backend = reference_backend(cfg)
+    if backend is None:
+        return None
+    return StereoFusionPipeline(instantiate(backend), instantiate(cfg.fusion)).to(cfg.device).eval()
+
+
+def is_reference(cfg: DictConfig) -> bool:
+    """Whether the evaluated backend is the reference itself (same config): comparing it with itself is moot."""
+    backend = reference_backend(cfg)
+    return backend is not None and OmegaConf.to_container(cfg.backend, resolve=True) == OmegaConf.to_container(
+        backend, resolve=True
+    )
+
+
+def run_reference(
+    reference: nn.Module, item: Mapping[str, object], device: str | torch.device = "cpu"
+) -> dict[str, torch.Tensor]:
+    """The reference pipeline on one item (no batch dimension, CPU): ``fused`` ``(1, H, W)``, and the per-exposure
+    ``left`` and ``right`` view disparities ``(N, 1, H, W)`` (the right ones matched on the mirrored, swapped
+    pairs, as :meth:`~mestereo.stereo.SGBMStereo.right_disparity` does), NaN at holes."""
+    check_item(item)
+    stack = item["stereo"][None].to(device)
+    with torch.inference_mode():
+        out = reference(stack, return_intermediates=True)
+        right = out.get("disparities_right")
+        if right is None:
+            right = reference.per_exposure_right(stack)
+    return {"fused": out["disparity"][0].cpu(), "left": out["disparities"][0].cpu(), "right": right[0].cpu()}
 
 
 def run_scene(

@@ -8,6 +8,11 @@ choice among the exposures can reach, and gives the *share of oracle gain*:
 
 1 means the fusion captured everything the exposures hold, 0 means no better than the best single
 exposure, < 0 worse than it.
+
+Every map also gets bad-3 inside and outside a 5 px band around the ground truth's depth edges, and
+the fused map, when a reference (SGBM with the same fusion) ran beside it, the help and harm rates
+against it. A scene without ground truth is scored by its *agreement* with the reference's left-right
+consistent pixels instead (:func:`agreement_row`).
 """
 
 from __future__ import annotations
@@ -19,7 +24,15 @@ import torch
 
 from mestereo.apps.errors import UserError
 from mestereo.apps.scene import SceneResult
-from mestereo.apps.tables import DEPTH_KEYS, DISPARITY_KEYS, METRIC_COLUMNS, SHARE, as_float
+from mestereo.apps.tables import (
+    DEPTH_KEYS,
+    DISPARITY_KEYS,
+    EDGE_KEYS,
+    METRIC_COLUMNS,
+    REFERENCE_METRICS,
+    SHARE,
+    as_float,
+)
 
 
 def oracle_disparity(disparities: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
@@ -56,17 +69,27 @@ def per_map(values: Mapping[str, torch.Tensor], prefix: str, keys: Sequence[str]
     return [{f"{prefix}_{k}": float(values[k][i]) for k in keys} for i in range(count)]
 
 
+def has_ground_truth(result: SceneResult) -> bool:
+    """Whether the scene has a ground-truth disparity with at least one known pixel."""
+    return result.gt is not None and bool(torch.isfinite(result.gt).any())
+
+
 def scene_rows(
-    result: SceneResult, with_oracle: bool = True, with_depth: bool = True
+    result: SceneResult,
+    with_oracle: bool = True,
+    with_depth: bool = True,
+    reference: torch.Tensor | None = None,
 ) -> list[dict[str, object]]:
     """One row per exposure, the fused map and the oracle, with every metric and the share of oracle gain.
 
-    Disparity-space metrics always; depth-space metrics (the paper's) when the scene is calibrated
-    and ``with_depth``. Without the oracle (``with_oracle=False``) the share of oracle gain is NaN.
+    Disparity-space metrics always (with bad-3 in the edge band and outside it); depth-space metrics
+    (the paper's) when the scene is calibrated and ``with_depth``. Without the oracle
+    (``with_oracle=False``) the share of oracle gain is NaN. ``reference``, SGBM's fused disparity
+    ``(1, H, W)`` (NaN holes), adds the help and harm rates to the fused row.
     """
-    from mestereo.metrics import depth_metrics, metrics_on_depth
+    from mestereo.metrics import depth_metrics, edge_band_metrics, help_harm, metrics_on_depth
 
-    if result.gt is None or not torch.isfinite(result.gt).any():
+    if not has_ground_truth(result):
         raise UserError(f"scene {result.name}: no ground-truth disparity to score against "
                         "(mestereo infer runs without one)")
     n = result.disparities.shape[0]
@@ -76,6 +99,8 @@ def scene_rows(
     maps = torch.cat(maps)
     gt = result.gt.expand_as(maps)
     scores = per_map(depth_metrics(maps, gt), "disp", DISPARITY_KEYS)
+    edges = per_map(edge_band_metrics(maps, gt), "disp", EDGE_KEYS)
+    scores = [{**s, **e} for s, e in zip(scores, edges, strict=True)]
     if with_depth and result.calib is not None:
         depth = per_map(metrics_on_depth(maps, gt, result.calib), "depth", DEPTH_KEYS)
         scores = [{**s, **d} for s, d in zip(scores, depth, strict=True)]
@@ -88,7 +113,44 @@ def scene_rows(
     rows = [{"scene": result.name, "method": "", "kind": "", "exposure": "", "ev": "", **h, **s}
             for h, s in zip(heads, scores, strict=True)]
     add_shares(rows)
+    if reference is not None:
+        compared = help_harm(result.fused[None], reference[None].to(result.fused), result.gt[None])
+        keys = ("help_rate", "harm_rate", "bad3_reference_holes")  # -> REFERENCE_METRICS, in order
+        rows[n].update({m.key: float(compared[k][0]) for m, k in zip(REFERENCE_METRICS, keys, strict=True)})
     return rows
+
+
+def consistent_reference(left: torch.Tensor, right: torch.Tensor, max_diff: float = 1.0) -> torch.Tensor:
+    """The reference's disparity on its left-right consistent pixels, NaN elsewhere: ``(N, 1, H, W)`` left and
+    right maps of N exposures -> ``(1, H, W)``.
+
+    A pixel is consistent in an exposure where :func:`~mestereo.metrics.lr_consistent` holds (within
+    ``max_diff`` px); where several exposures are, the (lower) median of their values counts.
+
+    Example:
+        >>> left = torch.tensor([[[[2.0, 2.0, 2.0, 5.0]]]]); right = torch.full((1, 1, 1, 4), 2.0)
+        >>> consistent_reference(left, right)
+        tensor([[[nan, nan, 2., nan]]])
+    """
+    from mestereo.metrics import lr_consistent
+
+    ok = lr_consistent(left, right, max_diff)
+    values = torch.where(ok, left, torch.full_like(left, math.nan))
+    return values.nanmedian(dim=0).values
+
+
+def agreement_row(
+    result: SceneResult, reference: torch.Tensor, tolerance: float = 2.0
+) -> dict[str, object]:
+    """A scene without ground truth: the share of the reference's consistent pixels (``reference``, from
+    :func:`consistent_reference`) where the fused map is within ``tolerance`` px (``agree2``), the share
+    of pixels the reference holds (``sgbm_density``) and the fused map's (``fused_density``)."""
+    from mestereo.metrics import agreement_rate
+
+    mask = torch.isfinite(reference)
+    agree = agreement_rate(result.fused[None], reference[None].to(result.fused), mask[None], tolerance)
+    return {"scene": result.name, "agree2": float(agree[0]), "sgbm_density": float(mask.float().mean()),
+            "fused_density": float(torch.isfinite(result.fused).float().mean())}
 
 
 def best_single_bad2(rows: Sequence[Mapping[str, object]]) -> float:

@@ -1,7 +1,9 @@
 """Result tables: the metric columns, CSV files written row by row, and Markdown in the paper's layout.
 
 A result row is a flat dict. Metric columns carry the space they were computed in: ``disp_*`` on
-disparity (pixels), ``depth_*`` on depth from the calibration (the units of the baseline).
+disparity (pixels), ``depth_*`` on depth from the calibration (the units of the baseline). The
+comparison with the SGBM reference (``help_rate``, ``harm_rate``, ``bad3_sgbm_holes``, on disparity)
+fills the fused rows only. Scenes without ground truth get agreement rows (:data:`AGREEMENT_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -14,12 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mestereo.metrics import DEPTH_KEYS as DEPTH_SPACE_KEYS
-from mestereo.metrics import STEREO_KEYS
+from mestereo.metrics import EDGE_KEYS, STEREO_KEYS
 
 
 @dataclass(frozen=True)
 class Metric:
-    key: str  # key in mestereo.metrics.depth_metrics
+    key: str  # key of the metric (mestereo.metrics.depth_metrics, edge_band_metrics, ...)
     title: str  # column title
     lower_is_better: bool
 
@@ -41,6 +43,8 @@ STEREO_METRICS = (
     Metric("bad1", "bad-1", True),
     Metric("bad2", "bad-2", True),
     Metric("bad3", "bad-3", True),
+    Metric("bad3_edge", "bad-3 edge band", True),  # within 5 px of a ground-truth depth edge
+    Metric("bad3_rest", "bad-3 rest", True),
     Metric("d1", "D1", True),
     Metric("density", "density", False),
 )
@@ -51,15 +55,30 @@ DISPARITY_KEYS = DEPTH_SPACE_KEYS + STEREO_KEYS
 DEPTH_KEYS = DEPTH_SPACE_KEYS
 
 SHARE = Metric("share_of_oracle_gain", "share of oracle gain", False)
+# The fused map against SGBM with the same fusion (mestereo.metrics.help_harm), on disparity.
+REFERENCE_METRICS = (
+    Metric("help_rate", "help rate (SGBM wrong, ours right)", False),
+    Metric("harm_rate", "harm rate (SGBM right, ours wrong)", True),
+    Metric("bad3_sgbm_holes", "bad-3 on SGBM's holes", True),
+)
 
 ROW_KEYS = ("method", "kind", "exposure", "ev")
 METRIC_COLUMNS = (
     *(f"disp_{k}" for k in DISPARITY_KEYS),
+    *(f"disp_{k}" for k in EDGE_KEYS),
     *(f"depth_{k}" for k in DEPTH_KEYS),
     SHARE.key,
+    *(m.key for m in REFERENCE_METRICS),
 )
 SCENE_COLUMNS = ("scene", *ROW_KEYS, *METRIC_COLUMNS)
 SUMMARY_COLUMNS = (*ROW_KEYS, "scenes", *METRIC_COLUMNS)
+# Scenes without ground truth: the fused map against SGBM's left-right consistent pixels.
+AGREEMENT_METRICS = (
+    Metric("agree2", "agree-2 (within 2 px of SGBM)", False),
+    Metric("sgbm_density", "SGBM consistent density", False),
+    Metric("fused_density", "fused density", False),
+)
+AGREEMENT_COLUMNS = ("scene", *(m.key for m in AGREEMENT_METRICS))
 
 
 def as_float(value: object) -> float:
@@ -131,10 +150,12 @@ def metric_table(
     columns: Sequence[tuple[str, Metric]],
     label: str = "method",
     bold_best: bool = True,
+    first: str = "Method",
 ) -> str:
-    """A Markdown table: one line per row, one column per ``(column key, metric)``, arrows say which
-    way is better, and the best value of each column (oracle rows excepted) is bold."""
-    header = ["Method"] + [f"{m.title} {'↓' if m.lower_is_better else '↑'}" for _, m in columns]
+    """A Markdown table: one line per row (``first`` heads the column of its ``label``), one column per
+    ``(column key, metric)``, arrows say which way is better, and the best value of each column
+    (oracle rows excepted) is bold."""
+    header = [first] + [f"{m.title} {'↓' if m.lower_is_better else '↑'}" for _, m in columns]
     best: dict[str, float] = {}
     for key, metric in columns:
         values = [as_float(r.get(key)) for r in rows if r.get("kind") != "oracle"]
@@ -162,7 +183,8 @@ def has_depth(rows: Sequence[Mapping[str, object]]) -> bool:
 def results_markdown(rows: Sequence[Mapping[str, object]], label: str = "method") -> str:
     """Two tables: the paper's metrics in the layout of its Tables II/III (on depth when every scene is
     calibrated, else on disparity; the column names say which), then the stereo metrics on disparity
-    with the share of oracle gain."""
+    (bad-3 in the ground truth's edge band and outside it among them) with the share of oracle gain;
+    and a third, the help and harm rates against SGBM, for the rows that have them."""
     space = "depth" if has_depth(rows) else "disp"
     paper = [
         (f"{space}_{m.key}", Metric(m.key, f"{space} {m.title}", m.lower_is_better))
@@ -170,4 +192,17 @@ def results_markdown(rows: Sequence[Mapping[str, object]], label: str = "method"
     ]
     stereo = [(f"disp_{m.key}", Metric(m.key, f"disp {m.title}", m.lower_is_better)) for m in STEREO_METRICS]
     stereo.append((SHARE.key, SHARE))
-    return "\n\n".join([metric_table(rows, paper, label), metric_table(rows, stereo, label)])
+    tables = [metric_table(rows, paper, label), metric_table(rows, stereo, label)]
+    compared = [r for r in rows if not math.isnan(as_float(r.get(REFERENCE_METRICS[0].key)))]
+    if compared:
+        tables.append(metric_table(compared, [(m.key, m) for m in REFERENCE_METRICS], label, bold_best=False))
+    return "\n\n".join(tables)
+
+
+def agreement_markdown(rows: Sequence[Mapping[str, object]]) -> str:
+    """One line per scene, then their mean and the worst scene (lowest agreement)."""
+    columns = [(m.key, m) for m in AGREEMENT_METRICS]
+    mean = {"scene": "**mean**", **{k: sum(as_float(r[k]) for r in rows) / len(rows) for k, _ in columns}}
+    worst = min(rows, key=lambda r: as_float(r["agree2"]))
+    lines = [*rows, mean, {**worst, "scene": f"**worst: {worst['scene']}**"}]
+    return metric_table(lines, columns, label="scene", bold_best=False, first="Scene")

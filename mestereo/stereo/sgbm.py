@@ -76,13 +76,14 @@ class SGBMStereo(nn.Module):
     squares filter (``cv2.ximgproc``, the opencv-contrib build): a right matcher
     (``createRightMatcher``) gives the right view's disparity, ``createDisparityWLSFilter`` weighs
     every pixel by its left-right agreement and smooths the map under the left image's edges
-    (``wls_lambda``: strength; ``wls_sigma``: how sharply image edges stop it). Its output is dense:
-    holes and rejected pixels are filled from their confident neighbours. A pixel counts as a hole
-    after WLS only where the filtered value is below ``min_disparity``, by the same rule as without
-    WLS: that is OpenCV's invalid value, which the filter leaves outside its region of interest (the
-    leftmost ``num_disparities`` columns, all matched with ``pad_border``). With the default
-    ``pad_border`` the map is dense (no NaN on the sample). ``right_disparity`` (and ``match``)
-    filter the mirrored, swapped pair the same way.
+    (``wls_lambda``: strength; ``wls_sigma``: how sharply image edges stop it). OpenCV's output has
+    a value everywhere, but not always a disparity: it blends OpenCV's invalid marker
+    (``min_disparity - 1``) into the pixels that no confident match reaches (large textureless
+    areas), and leaves the marker outside its region of interest (the leftmost ``num_disparities``
+    columns, matched here with ``pad_border``). So a pixel counts as a hole after WLS where the
+    filtered value is below ``min_disparity``, the same rule as without WLS. On the Motorcycle
+    sample that leaves none (density 1.0); on indoor scenes with bare walls a few percent up to
+    about a fifth. ``right_disparity`` (and ``match``) filter the mirrored, swapped pair the same way.
 
     Args:
         num_disparities: search range, a positive multiple of 16; None picks

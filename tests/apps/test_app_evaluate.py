@@ -70,8 +70,38 @@ def test_summary_is_the_mean_over_scenes_in_the_papers_layout(evaluated):
             if line.startswith("| ") and not line.startswith(("| Method", "| Scene")) and "---" not in line]
     cells = [c.strip(" *") for line in body for c in line.strip("| ").split(" | ")[1:]]
     numbers = [float(c) for c in cells if not c.startswith(("exposure", "EV"))]
-    assert len(numbers) == 5 * 8 + 5 * 7 + 2 * 4 and all(map(math.isfinite, numbers))
+    # paper's table, stereo table (with the edge band), help/harm of the fused row, the per-scene shares
+    assert len(numbers) == 5 * 8 + 5 * 9 + 1 * 3 + 2 * 4 and all(map(math.isfinite, numbers))
     assert markdown.strip() in run.out
+
+
+def test_bad3_splits_into_the_edge_band_and_the_rest(evaluated, middlebury):
+    import torch
+
+    from mestereo.data.pfm import read_pfm
+    from mestereo.metrics import edge_band
+
+    out, _ = evaluated
+    rows = read_csv(out / "scenes.csv")
+    for scene in ("Alpha", "Beta"):
+        gt = torch.from_numpy(np.ascontiguousarray(read_pfm(middlebury / scene / "disp0.pfm")))[None, None]
+        known = torch.isfinite(gt) & (gt > 0)
+        band = edge_band(gt.float())
+        inside, outside = int((known & band).sum()), int((known & ~band).sum())
+        assert inside > 0 and outside > 0
+        for r in (r for r in rows if r["scene"] == scene):
+            edge, rest = float(r["disp_bad3_edge"]), float(r["disp_bad3_rest"])
+            assert float(r["disp_bad3"]) == pytest.approx((inside * edge + outside * rest) / (inside + outside))
+
+
+def test_help_and_harm_against_sgbm_on_the_fused_row_only(evaluated):
+    out, _ = evaluated
+    for r in read_csv(out / "scenes.csv"):
+        values = [r[k] for k in ("help_rate", "harm_rate", "bad3_sgbm_holes")]
+        if r["method"] == "fused":
+            assert all(0 <= float(v) <= 1 for v in values)
+        else:
+            assert values == ["", "", ""]
 
 
 def test_pictures_of_every_scene(evaluated):
