@@ -90,3 +90,12 @@ def test_config_needs_a_root_and_instantiates(tmp_path):
     write_pairs(tmp_path)
     dataset = instantiate(compose(["data=oakd", f"data.root={tmp_path}"]).data.dataset)
     assert isinstance(dataset, OakDPairs) and len(dataset) == 2
+
+
+def test_docstring_examples():
+    import doctest
+
+    import mestereo.data.oakd as module
+
+    result = doctest.testmod(module)
+    assert result.attempted > 0 and result.failed == 0
