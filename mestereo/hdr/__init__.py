@@ -8,7 +8,7 @@ files and ``write_exr`` / ``read_exr`` OpenEXR ones (with the ``hdr`` extra).
 
 from mestereo.hdr.calibrate import calibrate_debevec, sample_grid
 from mestereo.hdr.exr import have_openexr, read_exr, write_exr
-from mestereo.hdr.item import radiance_from_item, save_radiance
+from mestereo.hdr.item import radiance_from_item, radiance_map, save_radiance
 from mestereo.hdr.levels import hat_weights, linear_response, lookup, robertson_weights
 from mestereo.hdr.merge import HDRMerge, default_response, merge_debevec, merge_robertson, monotone_log_response
 from mestereo.hdr.rgbe import HDRFileError, float_to_rgbe, read_hdr, rgbe_to_float, write_hdr
@@ -34,6 +34,7 @@ __all__ = [
     "merge_robertson",
     "monotone_log_response",
     "radiance_from_item",
+    "radiance_map",
     "read_exr",
     "read_hdr",
     "read_times_file",

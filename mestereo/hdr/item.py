@@ -19,19 +19,41 @@ from mestereo.image import to_unit_float
 STEM = "fused_radiance"
 
 
-def radiance_from_item(
-    item: Mapping,
+def radiance_map(
+    images: torch.Tensor,
+    times,
     response: torch.Tensor | None = None,
     method: str = "debevec",
-    view: int = 0,
     samples: int = 70,
     smoothness: float = 10.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Radiance map ``(3, H, W)`` of one view of an item's exposure bracket, and the response ``(256, 3)`` used.
+    """Radiance map ``(3, H, W)`` of one view's bracket ``(N, 3, H, W)`` in [0, 1], and the response ``(256, 3)`` used.
 
-    The item's ``stereo`` ``(N, 2, 3, H, W)`` in [0, 1] is read as 8-bit levels; its exposure times
-    are ``item["times"]``, else ``2^EV`` of ``item["evs"]``. Without a ``response`` one is recovered
-    from the view itself (:func:`~mestereo.hdr.calibrate_debevec` with ``samples``, ``smoothness``).
+    The images are read as 8-bit levels; without a ``response`` one is recovered from them
+    (:func:`~mestereo.hdr.calibrate_debevec` with ``samples``, ``smoothness``), then merged with
+    ``method`` (:class:`~mestereo.hdr.HDRMerge`). ``times`` ``(N,)`` in seconds.
+
+    Example:
+        >>> radiance, response = radiance_map(torch.rand(3, 3, 20, 30), [0.25, 1.0, 4.0])
+        >>> radiance.shape, response.shape
+        (torch.Size([3, 20, 30]), torch.Size([256, 3]))
+    """
+    if not isinstance(images, torch.Tensor) or images.ndim != 4 or images.shape[1] != 3:
+        got = tuple(images.shape) if isinstance(images, torch.Tensor) else type(images).__name__
+        raise ValueError(f"images must have shape (N, 3, H, W), got {got}")
+    levels = torch.round(images.detach().clamp(0, 1) * 255).to(torch.uint8)
+    if response is None:
+        response = calibrate_debevec(levels, times, samples, smoothness)
+    with torch.no_grad():
+        radiance = HDRMerge(response, method=method)(to_unit_float(levels)[None], times)[0]
+    return radiance, response
+
+
+def radiance_from_item(item: Mapping, view: int = 0, **options) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`radiance_map` of one view of an item: its ``stereo`` ``(N, 2, 3, H, W)`` and its times.
+
+    The times are ``item["times"]``, else ``2^EV`` of ``item["evs"]``; ``options`` go to
+    :func:`radiance_map` (``response``, ``method``, ``samples``, ``smoothness``).
 
     Example:
         >>> item = {"stereo": torch.rand(3, 2, 3, 20, 30), "evs": [-2.0, 0.0, 2.0]}
@@ -42,13 +64,7 @@ def radiance_from_item(
     stack = item["stereo"]
     if stack.ndim != 5 or stack.shape[1] != 2 or stack.shape[2] != 3:
         raise ValueError(f"item['stereo'] must have shape (N, 2, 3, H, W), got {tuple(stack.shape)}")
-    levels = torch.round(stack[:, view].clamp(0, 1) * 255).to(torch.uint8)
-    times = item_times(item)
-    if response is None:
-        response = calibrate_debevec(levels, times, samples, smoothness)
-    with torch.no_grad():
-        radiance = HDRMerge(response, method=method)(to_unit_float(levels)[None], times)[0]
-    return radiance, response
+    return radiance_map(stack[:, view], item_times(item), **options)
 
 
 def save_radiance(folder: str | Path, radiance: torch.Tensor, stem: str = STEM, exr: bool | None = None) -> list[Path]:

@@ -3,7 +3,6 @@ import pytest
 import torch
 from _hdr_stacks import as_levels, random_stack
 
-from mestereo.data import sample_motorcycle
 from mestereo.hdr import calibrate_debevec, sample_grid
 
 cv2 = pytest.importorskip("cv2")
@@ -25,12 +24,8 @@ def _check_against_opencv(stack, times, samples=70, smoothness=10.0):
     return ours, ref
 
 
-def test_matches_opencv_on_the_sample():
-    item = sample_motorcycle()
-    left = torch.round(item["stereo"][:, 0] * 255).to(torch.uint8)
-    stack = [np.ascontiguousarray(x.permute(1, 2, 0).numpy()) for x in left]
-    times = np.exp2(np.array(item["evs"], dtype=np.float32))
-    ours, ref = _check_against_opencv(stack, times)
+def test_matches_opencv_on_the_sample(sample_bracket):
+    ours, ref = _check_against_opencv(*sample_bracket)
     assert np.abs(ours - ref)[1:255].max() <= 0.05  # raw, OpenCV's offset included
 
 

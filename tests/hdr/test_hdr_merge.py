@@ -39,6 +39,15 @@ def test_matches_opencv_on_random_stacks_of_odd_sizes(method, h, w, n):
         assert np.percentile(rel, 99) <= 1e-3 and rel.max() <= 1e-3
 
 
+def test_matches_opencv_on_the_sample_with_opencvs_calibrated_response(sample_bracket):
+    stack, times = sample_bracket
+    response = cv2.createCalibrateDebevec(70, 10.0, False).process(stack, times).reshape(256, 3)
+    stack = [np.ascontiguousarray(image[100:300, 200:500]) for image in stack]  # shadows to highlights
+    for method in MERGES:
+        rel = _relative_error(_ours(method, stack, times, response), _opencv(method, stack, times, response))
+        assert np.percentile(rel, 99) <= 1e-3 and rel.max() <= 1e-3
+
+
 def test_matches_opencv_with_the_calibrated_response_on_a_bracket():
     stack, times = random_stack(48, 71, 3, seed=3)
     response = calibrate_debevec(torch.from_numpy(np.stack(stack)).permute(0, 3, 1, 2), times).numpy()
@@ -150,6 +159,20 @@ def test_learnable_response_stays_increasing_and_learns():
     with torch.no_grad():  # one gradient step
         merge.raw -= 10.0 * merge.raw.grad
     assert merge(stack, times).mean() < loss and (merge.log_response().diff(dim=0) > 0).all()
+
+
+def test_fit_response_learns_a_gamma_camera():
+    from mestereo.hdr.quality import fit_response
+
+    stack, times = random_stack(32, 32, 4, seed=5)
+    merge = fit_response(as_unit(stack)[0].mul(255).round().to(torch.uint8), torch.from_numpy(times),
+                         steps=100, lr=0.05, pixels=1024)
+    g = merge.log_response().detach().numpy()
+    z = np.arange(60, 230)
+    # a gamma 2.2 camera: g(z) - g(128) = 2.2 ln(z / 128); the linear start is 1.0 ln(z / 128)
+    err = np.abs(g[z] - g[128] - 2.2 * np.log(z / 128)[:, None]).max()
+    start = np.abs(np.log(z / 128) - 2.2 * np.log(z / 128)).max()
+    assert err < 0.25 * start and (np.diff(g, axis=0) > 0).all()
 
 
 def test_bad_inputs_name_the_argument():
