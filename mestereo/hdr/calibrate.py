@@ -54,7 +54,7 @@ def calibrate_debevec(stack_u8: torch.Tensor, times, samples: int = 70, smoothne
     the same sample points, weights and equations, solved in float64. OpenCV solves in float32,
     where its anchor row (weight 1 beside rows weighted up to ``128 lambda``) is met only to a few
     hundredths, so its curve can sit a near-constant 0.01 - 0.05 off ``g(128) = 0``; shifted back
-    onto its own anchor it agrees with this one to about 1e-3 in log.
+    onto its own anchor it agrees with this one to a few 1e-4 in log.
 
     Args:
         stack_u8: ``(N, 3, H, W)`` uint8 RGB exposures of one static scene.

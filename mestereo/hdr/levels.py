@@ -64,13 +64,13 @@ def linear_response(scale: float = 1.0, dtype: torch.dtype = torch.float32,
 
 
 def lookup(table: torch.Tensor, z: torch.Tensor, channel_dim: int | None = None) -> torch.Tensor:
-    """Read ``table`` at continuous levels ``z`` in [0, 255], linearly between neighbouring entries.
+    """Read ``table`` at continuous levels ``z`` in [0, L - 1], linearly between neighbouring entries.
 
     Args:
         table: ``(L,)`` (one table for every value of ``z``) or ``(L, C)`` (one per channel), L >= 2
             entries for the levels 0 ... L - 1 (256 for 8-bit levels).
-        z: levels of any shape; with a ``(256, C)`` table, ``z.shape[channel_dim] == C``.
-        channel_dim: the dimension of ``z`` that indexes the table's channels (``(256, C)`` tables only).
+        z: levels of any shape; with an ``(L, C)`` table, ``z.shape[channel_dim] == C``.
+        channel_dim: the dimension of ``z`` that indexes the table's channels (``(L, C)`` tables only).
 
     Returns:
         ``z``'s shape, differentiable in ``z`` (the table's slope) and in ``table``.
