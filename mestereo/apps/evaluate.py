@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import hydra
@@ -123,30 +125,36 @@ class Logs:
         self.out = out
         self.logs: dict[str, CsvLog] = {}
 
-    def write(self, name: str, columns, rows: list[dict[str, object]]) -> None:
+    def write(self, name: str, columns: Sequence[str], rows: list[dict[str, object]]) -> None:
         if name not in self.logs:
             self.logs[name] = CsvLog(self.out / name, columns)
         self.logs[name].write(rows)
 
 
+@dataclass
+class Methods:
+    """What runs on every scene: the evaluated pipeline, the image fusion, the reference pipeline (SGBM with
+    the same fusion, or None) and whether the fused map is compared with the reference's (help / harm)."""
+
+    pipeline: nn.Module
+    image_fusion: nn.Module
+    reference: nn.Module | None
+    compare: bool
+
+
 def evaluate_scene(
-    cfg: DictConfig,
-    dataset: Dataset,
-    index: int,
-    methods: tuple[nn.Module, nn.Module, nn.Module | None, bool],
-    logs: Logs,
-    out: Path,
+    cfg: DictConfig, dataset: Dataset, index: int, methods: Methods, logs: Logs, out: Path
 ) -> tuple[list[dict[str, object]], list[dict[str, object]]]:
     """Score scene ``index`` (against its ground truth, else by agreement with the reference), append its
     rows to ``logs`` (on disk when this returns), draw its pictures. Returns its scene rows and its
     agreement rows (one of the two empty)."""
-    pipeline, image_fusion, reference, compare = methods
+    reference = methods.reference
     with user_input(f"scene {index + 1}"):
         item = dataset[index]
-    result = run_scene(pipeline, image_fusion, item, cfg.device)
+    result = run_scene(methods.pipeline, methods.image_fusion, item, cfg.device)
     folder = out / "scenes" / scene_folder(index, result.name)
     if has_ground_truth(result) or reference is None:  # no reference: scene_rows names the missing ground truth
-        sgbm = run_reference(reference, item, cfg.device)["fused"] if compare else None
+        sgbm = run_reference(reference, item, cfg.device)["fused"] if methods.compare else None
         rows = scene_rows(result, reference=sgbm)
         logs.write("scenes.csv", SCENE_COLUMNS, rows)
         if cfg.evaluate.pictures:
@@ -174,7 +182,7 @@ def run(cfg: DictConfig) -> Path:
     count = len(dataset) if cfg.evaluate.limit is None else min(len(dataset), int(cfg.evaluate.limit))
     pipeline, image_fusion = build_method(cfg)
     reference = build_reference(cfg)
-    methods = (pipeline, image_fusion, reference, reference is not None and not is_reference(cfg))
+    methods = Methods(pipeline, image_fusion, reference, reference is not None and not is_reference(cfg))
 
     out = output_dir()
     logs = Logs(out)
