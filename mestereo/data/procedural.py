@@ -196,24 +196,37 @@ class _Layers:
     def left_x(self, x_right: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """Left-image x of each layer's surface point seen at right-image (x, y): ``(L, H, W)``."""
         a, b, c = (v.view(-1, 1, 1) for v in (self.a, self.b, self.c))
-        return (x_right + a + c * y) / (1 - b)
+        x_left = x_right + a
+        x_left += c * y
+        return x_left.div_(1 - b)
 
     def disparity(self, x_left: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         a, b, c = (v.view(-1, 1, 1) for v in (self.a, self.b, self.c))
-        return a + b * x_left + c * y
+        d = b * x_left
+        d += a
+        d += c * y
+        return d
 
     def inside(self, x_left: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """Which surface points lie within each layer's outline: ``(L, H, W)`` bool (layer 0: all)."""
         cos, sin = (f(self.angle).view(-1, 1, 1) for f in (torch.cos, torch.sin))
         dx, dy = x_left - self.cx.view(-1, 1, 1), y - self.cy.view(-1, 1, 1)
-        u = (cos * dx + sin * dy).abs() / self.rx.view(-1, 1, 1)
-        v = (-sin * dx + cos * dy).abs() / self.ry.view(-1, 1, 1)
-        # one scalar power per layer: pow's fast paths (x*x, x*x*x) instead of a general power per pixel
-        inside = torch.stack([u[k] ** float(p) + v[k] ** float(p) for k, p in enumerate(self.power.tolist())]) <= 1
+        # in place where it can be: the render is memory-bound on these (L, H, W) float64 fields
+        u = cos * dx
+        u += sin * dy
+        u = u.abs_().div_(self.rx.view(-1, 1, 1))
+        v = -sin * dx
+        v += cos * dy
+        v = v.abs_().div_(self.ry.view(-1, 1, 1))
+        inside = torch.empty(u.shape, dtype=torch.bool)
+        for k, p in enumerate(self.power.tolist()):  # a scalar power: pow's fast paths (x*x, x*x*x)
+            torch.le(u[k].pow_(p).add_(v[k].pow_(p)), 1, out=inside[k])
         inside[0] = True
-        for k, kind in self.thin:  # only within the outline: thin layers cost by their area
-            outline = inside[k].clone()
-            inside[k][outline] = self._structure(k, kind, x_left[k][outline], y.expand_as(outline)[outline])
+        for k, kind in self.thin:  # only within the outline's bounding box: thin layers cost by their size
+            rows, cols = inside[k].any(1).nonzero()[:, 0], inside[k].any(0).nonzero()[:, 0]
+            if len(rows):
+                box = (k, slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+                inside[box] &= self._structure(k, kind, x_left[box], y[box[1:]])
         return inside
 
     def _structure(self, k: int, kind: str, x_left: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -259,26 +272,49 @@ class _Layers:
 
     def visible(self, x_left: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Z-buffer: the nearest layer at each pixel and its disparity, ``(H, W)`` each."""
-        depth = torch.where(self.inside(x_left, y), self.disparity(x_left, y), -math.inf)
+        depth = self.disparity(x_left, y).masked_fill_(~self.inside(x_left, y), -math.inf)
         disparity, label = depth.max(dim=0)
         return label, disparity
 
-    def radiance(self, x_left: torch.Tensor, y: torch.Tensor, bank: torch.Tensor) -> torch.Tensor:
-        """Linear radiance of every layer at its surface points: ``(L, 3, H, W)``."""
-        cos, sin = (f(self.tex_angle).view(-1, 1, 1) for f in (torch.cos, torch.sin))
-        s = self.tex_scale.view(-1, 1, 1)
-        tx = s * (cos * x_left - sin * y) + self.tex_offset[:, 0].view(-1, 1, 1)
-        ty = s * (sin * x_left + cos * y) + self.tex_offset[:, 1].view(-1, 1, 1)
-        grid = torch.stack([tx, ty], dim=-1) * (2.0 / (TEXTURE_SIZE - 1)) - 1.0
-        albedo = F.grid_sample(bank[self.texture], grid.float(), mode="bilinear", padding_mode="reflection",
-                               align_corners=True)
-        for k in self.flat:
-            albedo[k] = ALBEDO + float(self.flat_detail[k]) * (albedo[k] - ALBEDO)
-        for k in self.periodic:
-            albedo[k] = self._pattern(k, x_left[k], y).float()
-        log_gain = (self.log_gain.view(-1, 1, 1) + self.shade_x.view(-1, 1, 1) * (x_left - self.cx.view(-1, 1, 1))
-                    + self.shade_y.view(-1, 1, 1) * (y - self.cy.view(-1, 1, 1)))
-        return albedo * (self.tint.view(-1, 3, 1, 1) * torch.exp2(log_gain)[:, None]).float()
+    def radiance(self, x_left: torch.Tensor, y: torch.Tensor, label: torch.Tensor, bank: torch.Tensor) -> torch.Tensor:
+        """Linear radiance of the visible layer ``label`` ``(H, W)`` at each pixel's surface point: ``(3, H, W)``.
+
+        The texture is sampled at the visible surface only (per point, so exactly as if every layer were
+        sampled everywhere and the visible one picked).
+        """
+        x = x_left.gather(0, label[None])[0]  # the visible surface point of each pixel
+        # each layer's constants at each pixel, in one look-up: cos, sin, scale, offset x, offset y, tint
+        table = torch.cat([torch.cos(self.tex_angle)[:, None], torch.sin(self.tex_angle)[:, None],
+                           self.tex_scale[:, None], self.tex_offset, self.tint], dim=1)
+        cos, sin, scale, offset_x, offset_y, *tint = table.t()[:, label]
+        tx = cos * x
+        tx -= sin * y
+        tx = tx.mul_(scale).add_(offset_x)
+        ty = sin * x
+        ty += cos * y
+        ty = ty.mul_(scale).add_(offset_y)
+        unit = 2.0 / (TEXTURE_SIZE - 1)  # texture pixels -> grid_sample's [-1, 1]
+        grid = torch.stack([tx.mul_(unit).sub_(1.0).float(), ty.mul_(unit).sub_(1.0).float()], dim=-1).view(-1, 2)
+        albedo = torch.empty(3, label.numel())
+        flat_label = label.flatten()
+        for k in torch.bincount(flat_label, minlength=self.count).nonzero()[:, 0].tolist():
+            pixels = (flat_label == k).nonzero()[:, 0]
+            if k in self.periodic:
+                pattern = self._pattern(k, x.view(-1).index_select(0, pixels), y.reshape(-1).index_select(0, pixels))
+                albedo.index_copy_(1, pixels, pattern.float().expand(3, -1))
+                continue
+            sampled = F.grid_sample(bank[self.texture[k]][None], grid.index_select(0, pixels)[None, None],
+                                    mode="bilinear", padding_mode="reflection", align_corners=True)[0, :, 0]
+            if k in self.flat:
+                sampled = ALBEDO + float(self.flat_detail[k]) * (sampled - ALBEDO)
+            albedo.index_copy_(1, pixels, sampled)
+        albedo = albedo.view(3, *label.shape)
+        # the shading in full (L, H, W), then picked: the same exp2 as for every layer
+        log_gain = (x_left - self.cx.view(-1, 1, 1)).mul_(self.shade_x.view(-1, 1, 1))
+        log_gain = log_gain.add_(self.log_gain.view(-1, 1, 1))
+        log_gain += (y - self.cy.view(-1, 1, 1)).mul_(self.shade_y.view(-1, 1, 1))
+        gain = log_gain.exp2_().gather(0, label[None])
+        return albedo.mul_((torch.stack(tint) * gain).float())
 
 
 def render_scene(
@@ -392,8 +428,7 @@ def _render_layers(scene: _Layers, height: int, width: int, *, margin: float = 0
     radiance, labels = [], []
     for view in ("left", "right"):
         label, disparity = scene.visible(x_left[view], y)
-        every = scene.radiance(x_left[view], y, bank)
-        radiance.append(torch.gather(every, 0, label[None, None].expand(1, 3, -1, -1))[0])
+        radiance.append(scene.radiance(x_left[view], y, label, bank))
         labels.append(label)
         if view == "left":
             left_disparity = disparity
