@@ -11,6 +11,8 @@ dataset:
   response: srgb
   stops: 8.0
   layers: [2, 5]
+  min_disparity: null     # pixels; null: 0.02 of the width
+  max_disparity: null     # pixels; null: 0.15 of the width
   background_slant: 0.1   # the background's disparity change across the image, as a share of the range
   thin_structures: 0.0    # share of the foreground layers that are thin: bars/wires, meshes, perforated plates, wheels
   thin_kinds: [bars, mesh, perforated, spokes]
