@@ -1,12 +1,15 @@
 # @package _global_
-# The run that trains the learned backend (conf/model/du2cnn_sharp.yaml) on procedural scenes, in chunks:
-#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.max_minutes=60
+# The run that trains the learned backend (conf/model/du2cnn_sharp.yaml) on the harder procedural scenes
+# (conf/data/procedural_hard.yaml: thin structures, textureless and repetitive layers, every match kept)
+# with right-view augmentation, in chunks:
+#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.max_minutes=30
 #   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.resume=runs/du2cnn_sharp
 # Each chunk stops cleanly after max_minutes and the next continues exactly where it stopped; the
 # exported weights' JSON records the commands, the steps and the machine.
 defaults:
   - override /model: du2cnn_sharp
   - override /fusion: fixed
+  - override /data: procedural_hard
 
 seed: 0
 
@@ -21,7 +24,7 @@ data:
     background_slant: 0.5
 
 train:
-  max_steps: 20000
+  max_steps: 2400
   batch_size: 6
   lr: 4.0e-4
   weight_decay: 1.0e-5
@@ -41,5 +44,11 @@ train:
   augment:
     crop: [128, 256]
     exposures: 1
+    keep_border: true
+    right_vshift: 0.3
+    right_blur: 0.3
+    right_color: 0.3
+    right_eraser: 0.3
+    right_noise: 0.3
   validation:
     count: 8

@@ -31,6 +31,8 @@ loss:                            # DenseDepth-style, on valid pixels (mestereo.l
   grad: 1.0
   ssim_window: 7
   fused: 1.0                     # weight of the same loss on the fused map (when the fusion is learnable)
+  sequence: 1.0                  # deep supervision of a refining backend's earlier estimates (L1, mestereo.losses.sequence_loss)
+  gamma: 0.9                     # their weights: gamma ** (steps before the output)
 
 augment:                         # mestereo.training.augment.AugmentSettings
   crop: [96, 128]                # [height, width]; null: full images

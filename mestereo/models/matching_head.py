@@ -34,8 +34,10 @@ class MatchingHead(nn.Module):
 
     With ``guided=True`` the head takes sparse hints ``(B, 1, H, W)`` (pixels, NaN = none, e.g. a
     classical matcher's left-right-checked disparity): at 1/4 a Gaussian peak at each hint is added to
-    the volume's scores with a learned gain (Guided Stereo Matching), and the hints and their density
-    enter every refinement; ``hints=None`` means none anywhere.
+    the volume's scores with a learned gain (Guided Stereo Matching), the hints and their density
+    enter every refinement, and at full resolution each hinted pixel moves towards its hint by a
+    learned trust in [0, 1] (predicted at 1/2 from the warped-feature cost, so a hint that does not
+    match the images can be overruled); ``hints=None`` means none anywhere.
 
     Returns a list of full-resolution disparities in pixels, coarsest first (the read-out and every
     refinement, bilinearly upsampled, for deep supervision), the last being the head's output.
@@ -81,6 +83,9 @@ class MatchingHead(nn.Module):
         self.to_full = ConvexUpsample(fine["channels"], 2, hidden=fine["channels"])
         if self.guided:
             self.hint_gain = nn.Parameter(torch.tensor(2.0))
+            self.trust = nn.Conv2d(fine["channels"], 1, 3, padding=1)
+            nn.init.zeros_(self.trust.weight)
+            nn.init.zeros_(self.trust.bias)  # trust 0.5 at the start
         self.hint_width = float(hint_width)
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, context: torch.Tensor,
@@ -111,6 +116,10 @@ class MatchingHead(nn.Module):
         steps, hidden = self.refine(logits, coarse, context, extra_quarter)
         half, features = self.fine(half_l, half_r, self.to_half(steps[-1], hidden), extra_half)
         full = self.to_full(half, features)
+        if self.guided:
+            trust = torch.sigmoid(F.interpolate(self.trust(features), scale_factor=2.0, mode="bilinear",
+                                                align_corners=False))
+            full = torch.where(torch.isfinite(hints), full + trust * (hints.nan_to_num(0.0) - full), full)
         size = full.shape[-2:]
         upsampled = [4 * F.interpolate(d, size=size, mode="bilinear", align_corners=False) for d in [coarse, *steps]]
         return [*upsampled, full]
