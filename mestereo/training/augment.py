@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import kornia
 import torch
+import torch.nn.functional as F
 from torch.utils.data import Dataset
 
 from mestereo.data.exposure import simulate_stereo_exposures
@@ -154,6 +155,17 @@ def crop_item(stereo: torch.Tensor, disparity: torch.Tensor, top: int, left: int
     return stereo.contiguous(), disparity.contiguous()
 
 
+def _gaussian_blur(images: torch.Tensor, sigma: float) -> torch.Tensor:
+    """Gaussian blur of ``(N, C, H, W)`` (6 sigma wide, the border replicated): Kornia's kernel, applied as two
+    1-D convolutions (on a CPU several times faster here than ``kornia.filters.gaussian_blur2d``, same result)."""
+    radius = math.ceil(3 * sigma)
+    kernel = kornia.filters.get_gaussian_kernel1d(2 * radius + 1, sigma).to(images.dtype).view(-1)
+    n, c, h, w = images.shape
+    flat = F.pad(images.reshape(n * c, 1, h, w), (radius,) * 4, mode="replicate")
+    flat = F.conv2d(F.conv2d(flat, kernel.view(1, 1, 1, -1)), kernel.view(1, 1, -1, 1))
+    return flat.view(n, c, h, w)
+
+
 def _happens(g: torch.Generator, probability: float) -> bool:
     """A coin of this probability; a probability of 0 draws nothing (the other draws stay as they were)."""
     return probability > 0 and float(torch.rand(1, generator=g)) < probability
@@ -170,8 +182,7 @@ def augment_right(stereo: torch.Tensor, settings: AugmentSettings, g: torch.Gene
         right = kornia.geometry.transform.translate(right, shift, mode="bilinear", padding_mode="border")
     if _happens(g, settings.right_blur):
         sigma = float(_uniform(g, *settings.right_blur_sigma))
-        size = 2 * math.ceil(3 * sigma) + 1
-        right = kornia.filters.gaussian_blur2d(right, (size, size), (sigma, sigma), border_type="replicate")
+        right = _gaussian_blur(right, sigma)
     if _happens(g, settings.right_color):
         gain = _uniform(g, *settings.right_gain, 3).to(right.dtype).view(1, 3, 1, 1)
         contrast = float(_uniform(g, *settings.right_contrast))
@@ -187,8 +198,7 @@ def augment_right(stereo: torch.Tensor, settings: AugmentSettings, g: torch.Gene
         right = right.clone()
         right[..., top : top + bh, left : left + bw] = right.mean(dim=(2, 3), keepdim=True)
     if _happens(g, settings.right_noise):
-        noise = torch.randn(right.shape, generator=g, dtype=torch.float64).to(right.dtype)
-        right = right + settings.right_noise_sigma * noise
+        right = right + settings.right_noise_sigma * torch.randn(right.shape, generator=g).to(right.dtype)
     return torch.stack([stereo[:, 0], right], dim=1)
 
 
