@@ -48,7 +48,7 @@ ALBEDO = 0.25
 """Mean linear albedo of every texture."""
 THIN_KINDS = ("bars", "mesh", "perforated", "spokes")
 """Thin-structure layers: 2-6 bars or wires (1-4 px wide, random angles), a wire mesh, a perforated plate, a
-spoked wheel (hub, rim and 8-40 spokes)."""
+spoked wheel (hub, rim and 8-40 spokes, radial or laced)."""
 MAX_BARS = 6
 
 
@@ -182,6 +182,7 @@ class _Layers:
         self.pattern_angle = _uniform(generator, 0, math.pi, n)
         self.pattern_contrast = _uniform(generator, 0.4, 0.9, n)
         self.flat_detail = _uniform(generator, 0.0, 0.05, n)  # what is left of the texture on a flat layer
+        self.laced = torch.rand(n, generator=generator) < 0.5  # wheels: laced (crossing) spokes, or radial
 
         self.thin = [(k, thin_kinds[int(kind[k])]) for k in range(1, n) if pick_thin[k] < thin_structures]
         for k, name in self.thin:
@@ -249,14 +250,24 @@ class _Layers:
         if kind == "perforated":
             hu, hv = u.remainder(pitch) - pitch / 2, v.remainder(pitch) - pitch / 2
             return hu**2 + hv**2 >= (float(self.hole[k]) * pitch) ** 2
-        # spokes: a hub, a rim, and evenly spaced spokes from the centre
+        # spokes: a hub, a rim, and evenly spaced spokes, radial or laced (crossing, tangent to the hub)
         radius = ((u / self.rx[k]) ** 2 + (v / self.ry[k]) ** 2).sqrt()
         hub = radius <= self.hub[k]
         rim = radius >= 1 - self.rim[k] / min(self.rx[k], self.ry[k])
         step = 2 * math.pi / int(self.spokes[k])
-        offset = (torch.atan2(v, u) - self.phase[k]).remainder(step)
-        spoke = torch.hypot(u, v) * torch.sin(torch.minimum(offset, step - offset)) <= self.wire[k] / 2
-        return hub | rim | spoke
+        rho, phi = torch.hypot(u, v), torch.atan2(v, u)
+        if not self.laced[k]:
+            offset = (phi - self.phase[k]).remainder(step)
+            return hub | rim | (rho * torch.sin(torch.minimum(offset, step - offset)) <= self.wire[k] / 2)
+        # spoke i lies on the line {p : p . n_i = h}, n_i at angle phase + i step; a point at (rho, phi) is on
+        # such a line where phi - angle(n_i) = +-acos(h / rho): the nearest line of each sign, its distance
+        h = float(self.hub[k] * min(self.rx[k], self.ry[k]))
+        tangent = torch.acos(h / rho.clamp_min(h))
+        spoke = hub | rim
+        for sign in (1.0, -1.0):
+            normal = self.phase[k] + step * torch.round((phi - sign * tangent - self.phase[k]) / step)
+            spoke |= (rho * torch.cos(phi - normal) - h).abs() <= self.wire[k] / 2
+        return spoke
 
     def _pattern(self, k: int, x_left: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """The periodic albedo of layer ``k`` (stripes or a grid, two levels around ALBEDO): ``(H, W)``."""
