@@ -429,7 +429,7 @@ def _draw_layers(seed: int, height: int, width: int, *, layers=(2, 5), min_dispa
 
 
 def _render_layers(scene: _Layers, height: int, width: int, *, margin: float = 0.0) -> dict:
-    """Render drawn layers (:func:`draw_layers`) in both views: the output of :func:`render_scene`."""
+    """Render drawn layers (:func:`_draw_layers`) in both views: the output of :func:`render_scene`."""
     if not margin >= 0:
         raise ValueError(f"margin must be >= 0 (pixels, or math.inf), got {margin}")
     bank = texture_bank()
