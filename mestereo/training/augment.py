@@ -114,6 +114,11 @@ class AugmentSettings:
                 if not 0 <= low <= high:
                     raise ValueError(f"augment.{key} must be [low, high] with 0 <= low <= high, got {options[key]}")
                 options[key] = (low, high)
+        if "right_blur_sigma" in options and not options["right_blur_sigma"][0] > 0:
+            raise ValueError(f"augment.right_blur_sigma must be above 0, got {options['right_blur_sigma']}")
+        if "right_eraser_size" in options and not options["right_eraser_size"][1] <= 1:
+            raise ValueError(f"augment.right_eraser_size is a share of the image, at most 1, got "
+                             f"{options['right_eraser_size']}")
         for key in ("right_vshift_max", "right_brightness", "right_noise_sigma"):
             if key in options and not float(options[key]) >= 0:
                 raise ValueError(f"augment.{key} must be >= 0, got {options[key]}")

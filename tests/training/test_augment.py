@@ -221,4 +221,8 @@ def test_bad_right_view_settings_are_named():
         AugmentSettings.create({"right_gain": [1.2, 0.8]})
     with pytest.raises(ValueError, match="right_noise_sigma"):
         AugmentSettings.create({"right_noise_sigma": -0.1})
+    with pytest.raises(ValueError, match="right_blur_sigma"):
+        AugmentSettings.create({"right_blur_sigma": [0.0, 1.0]})
+    with pytest.raises(ValueError, match="right_eraser_size"):
+        AugmentSettings.create({"right_eraser_size": [0.5, 1.5]})
     assert AugmentSettings.create({"right_gain": [0.9, 1.1]}).right_gain == (0.9, 1.1)
