@@ -205,8 +205,10 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
                               seed=int(cfg.seed))
     steps = max(0, int(t.max_steps) - start)
     batches = StepBatches(len(dataset), int(t.batch_size), context, int(cfg.seed), start=start, steps=steps)
+    # its own generator: the loader's seed draw must not move the global RNG, which the model may use in its
+    # forward (hint dropout) and which a resumed run restores before this point
     loader = DataLoader(dataset, batch_sampler=batches, collate_fn=collate, num_workers=int(t.num_workers),
-                        persistent_workers=False)
+                        persistent_workers=False, generator=torch.Generator().manual_seed(int(cfg.seed)))
     loss_fn = DisparityLoss(**{k: t.loss[k] for k in ("l1", "ssim", "grad", "ssim_window")})
     end_to_end = any(p.requires_grad for p in model.fusion.parameters())
     dtype = dtype_of(cfg)
