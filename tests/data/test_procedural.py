@@ -322,3 +322,20 @@ def test_bad_content_options_are_named():
         render_scene(0, 16, 16, thin_structures=0.5, thin_kinds=("ropes",))
     with pytest.raises(ValueError, match="margin"):
         render_scene(0, 16, 16, margin=-1.0)
+
+
+def test_the_hard_config_composes_on_the_plain_one():
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    from mestereo.config import config_dir
+
+    with initialize_config_dir(config_dir=str(config_dir()), version_base=None):
+        hard = compose("train_app", overrides=["data=procedural_hard", "data.dataset.length=2",
+                                               "data.dataset.height=32", "data.dataset.width=48"])
+        plain = compose("train_app", overrides=["data=procedural"])
+    assert hard.data.name == "procedural_hard" and plain.data.dataset.thin_structures == 0
+    assert hard.data.dataset.margin == math.inf and hard.data.dataset.thin_structures > 0
+    assert set(hard.data.dataset) == set(plain.data.dataset)  # composed, not copied: the same keys
+    item = instantiate(hard.data.dataset)[1]
+    assert item["stereo"].shape == (3, 2, 3, 32, 48) and item["disparity"][..., 0].isfinite().any()
