@@ -14,6 +14,7 @@ from kornia.metrics import ssim as kornia_ssim
 from torch import nn
 
 from mestereo._checks import check_float, check_same_sizes, check_shape, check_tensor
+from mestereo.geometry.warp import warp_right_to_left
 
 TERMS = ("l1", "ssim", "grad")
 
@@ -160,3 +161,29 @@ def sequence_loss(estimates: torch.Tensor, gt: torch.Tensor, gamma: float = 0.9)
     errors = torch.where(valid, (estimates - gt.nan_to_num(0.0)).abs(), torch.zeros_like(estimates))
     weights = gamma ** torch.arange(len(estimates), 0, -1, device=gt.device, dtype=estimates.dtype)
     return (weights * errors.flatten(1).sum(1)).sum() / count
+
+
+def photometric_loss(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, alpha: float = 0.85,
+                     window: int = 3) -> torch.Tensor:
+    """Self-supervision without ground truth: how well the right image warped by ``disparity`` rebuilds the left.
+
+    ``alpha * (1 - SSIM) / 2 + (1 - alpha) * |left - warped|`` (SSIM over ``window`` x ``window``, the
+    mean over channels), averaged over the pixels whose match lies inside the right view (MADNet's
+    reconstruction loss). ``left``, ``right`` ``(B, C, H, W)`` in [0, 1], ``disparity`` ``(B, 1, H, W)`` pixels.
+
+    Example:
+        >>> right = torch.rand(1, 3, 8, 16)
+        >>> left = torch.roll(right, 2, dims=-1)
+        >>> float(photometric_loss(left, right, torch.full((1, 1, 8, 16), 2.0))) < 0.05
+        True
+    """
+    check_tensor(left, "left")
+    check_shape(left, "left", "B,C,H,W")
+    check_same_sizes(left, "left", right, "right", range(4))
+    if not 0 <= alpha <= 1:
+        raise ValueError(f"alpha must be in [0, 1], got {alpha}")
+    warped, inside = warp_right_to_left(right, disparity)
+    similarity = kornia_ssim(left, warped, window, max_val=1.0)
+    error = alpha * (1 - similarity) / 2 + (1 - alpha) * (left - warped).abs()
+    mask = inside.to(error.dtype)
+    return (error.mean(1, keepdim=True) * mask).sum() / mask.sum().clamp_min(1)

@@ -29,7 +29,7 @@ def soft_argmax(logits: torch.Tensor) -> torch.Tensor:
 
 
 def mode_soft_argmax(logits: torch.Tensor, radius: int = 1) -> torch.Tensor:
-    """Soft arg-max restricted to the ``2 * radius + 1`` candidates around the best one: ``(B, D, H, W)`` -> ``(B, 1, H, W)``.
+    """Soft arg-max over the ``2 * radius + 1`` candidates around the best: ``(B, D, H, W)`` -> ``(B, 1, H, W)``.
 
     At a depth edge the volume has two peaks; the plain :func:`soft_argmax` lands between them (the
     blob of a cheap network), this one seeks the stronger mode and stays sub-pixel around it (the

@@ -39,6 +39,8 @@ class Du2CNN(nn.Module):
     the :class:`~mestereo.models.decoder.Decoder` turns them into a disparity relative to the image
     width (or to ``disparity_scale``), scaled here to pixels. Inputs are replicate-padded to a
     multiple of 32 and the result is cropped back, so any ``H, W >= 1`` works; device and dtype follow the input.
+    An input of another floating dtype than the model's (float16, bfloat16, float64 into a float32 model) is
+    converted to the model's dtype on entry and the disparity back to the input's dtype.
 
     Args:
         mono: the depth-clue network (default: ``MonoDepthClues("resnet18")``). Not built and not used
@@ -159,6 +161,9 @@ class Du2CNN(nn.Module):
         """Every estimate ``(B, 1, H, W)`` in pixels, coarsest first and the output last (one, unless a
         ``matching`` head refines iteratively): what deep supervision trains on."""
         check_pair(pair)
+        dtype = next(self.parameters()).dtype
+        if pair.dtype != dtype:  # the convolutions need the weights' dtype
+            return [d.to(pair.dtype) for d in self.sequence(pair.to(dtype))]
         if self.matching is not None:
             return self._match(pair)
         h, w = pair.shape[-2:]

@@ -31,7 +31,7 @@ class ResidualBlock(nn.Module):
 
 
 class MatchingFeatures(nn.Module):
-    """RGB image ``(B, 3, H, W)`` in [0, 1] -> matching features at 1/2 and 1/4: ``[(B, c0, H/2, W/2), (B, c1, H/4, W/4)]``.
+    """RGB ``(B, 3, H, W)`` in [0, 1] -> features at 1/2 and 1/4: ``[(B, c0, H/2, W/2), (B, c1, H/4, W/4)]``.
 
     Correlating features of one extractor compares like with like (every efficient learned stereo
     network matches siamese features); instance norm keeps a batch of four crops from setting the

@@ -1,4 +1,4 @@
-"""From two views' features to a sharp full-resolution disparity: cost volume, mode read-out, refinement, convex upsampling."""
+"""Features of two views to a sharp disparity: cost volume, mode read-out, refinement, convex upsampling."""
 
 from __future__ import annotations
 
@@ -98,7 +98,8 @@ class MatchingHead(nn.Module):
         if features is not None:
             (half_l, half_r), (quarter_l, quarter_r) = features
         elif len(self.extractors) == 1:
-            (half_l, half_r), (quarter_l, quarter_r) = (f.chunk(2) for f in self.extractors[0](torch.cat([left, right])))
+            both = self.extractors[0](torch.cat([left, right]))
+            (half_l, half_r), (quarter_l, quarter_r) = (f.chunk(2) for f in both)
         else:
             half_l, quarter_l = self.extractors[0](left)
             half_r, quarter_r = self.extractors[1](right)

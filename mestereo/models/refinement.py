@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
+from mestereo.geometry.warp import warp_right_to_left
 from mestereo.models.lookup import lookup_cost
 
 
@@ -94,16 +94,7 @@ def warp_cost(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, 
         >>> warp_cost(right.roll(1, -1), right, torch.ones(1, 1, 1, 6), 0)[0, 0, 0, 1:].round().tolist()
         [0.0, 1.0, 4.0, 9.0, 16.0]
     """
-    b, _, h, w = left.shape
-    xs = torch.arange(w, device=left.device, dtype=left.dtype).view(1, 1, w)
-    ys = torch.linspace(-1, 1, h, device=left.device, dtype=left.dtype).view(1, h, 1).expand(b, h, w) if h > 1 \
-        else torch.zeros(b, h, w, device=left.device, dtype=left.dtype)
-    costs = []
-    for k in range(-int(radius), int(radius) + 1):
-        x = xs - disparity[:, 0] - k
-        grid = torch.stack([2 * x / max(w - 1, 1) - 1, ys], dim=-1)
-        warped = F.grid_sample(right, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
-        costs.append((left * warped).mean(1))
+    costs = [(left * warp_right_to_left(right, disparity + k)[0]).mean(1) for k in range(-int(radius), int(radius) + 1)]
     return torch.stack(costs, 1)
 
 

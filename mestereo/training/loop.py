@@ -45,8 +45,8 @@ from mestereo.training.distributed import (
 )
 
 METRICS = "metrics.csv"
-COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3", "lr", "grad_norm",
-           "pairs_per_s", "elapsed_s"]
+COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3", "lr",
+           "grad_norm", "pairs_per_s", "elapsed_s"]
 
 
 def seed_everything(seed: int) -> None:
