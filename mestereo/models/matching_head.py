@@ -12,7 +12,7 @@ from torch import nn
 
 from mestereo.models.convex_upsample import ConvexUpsample
 from mestereo.models.correlation import correlation_1d
-from mestereo.models.cost_head import CostVolumeHead
+from mestereo.models.cost_head import CostVolumeHead, soft_argmax
 from mestereo.models.guidance import hint_peaks, pool_hints
 from mestereo.models.matching_features import MatchingFeatures
 from mestereo.models.refinement import LocalRefinement, WarpedRefinement
@@ -40,7 +40,10 @@ class MatchingHead(nn.Module):
     match the images can be overruled); ``hints=None`` means none anywhere.
 
     Returns a list of full-resolution disparities in pixels, coarsest first (the read-out and every
-    refinement, bilinearly upsampled, for deep supervision), the last being the head's output.
+    refinement, bilinearly upsampled, for deep supervision), the last being the head's output. In
+    training the list starts with the plain soft arg-max of the volume: the mode read-out passes
+    gradients to three candidates only, and a volume whose best candidate is still wrong learns from
+    every candidate through this one.
 
     Example:
         >>> head = MatchingHead(8, max_disparity=16, features={"channels": (8, 16)})  # its own extractor
@@ -122,5 +125,6 @@ class MatchingHead(nn.Module):
                                                 align_corners=False))
             full = torch.where(torch.isfinite(hints), full + trust * (hints.nan_to_num(0.0) - full), full)
         size = full.shape[-2:]
-        upsampled = [4 * F.interpolate(d, size=size, mode="bilinear", align_corners=False) for d in [coarse, *steps]]
+        estimates = [soft_argmax(logits), coarse, *steps] if self.training else [coarse, *steps]
+        upsampled = [4 * F.interpolate(d, size=size, mode="bilinear", align_corners=False) for d in estimates]
         return [*upsampled, full]

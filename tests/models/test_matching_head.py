@@ -138,3 +138,9 @@ def test_perfect_hints_beat_no_hints_on_hinted_pixels_after_a_short_training():
 
     guided, unguided = trained(True), trained(False)
     assert guided < 0.7 * unguided, (guided, unguided)
+
+
+def test_training_adds_the_plain_soft_argmax_of_the_volume_first():
+    head = MatchingHead(8, max_disparity=16, features={"channels": (8, 16)}, refinement={"iterations": 2})
+    args = (torch.rand(1, 3, 16, 32), torch.rand(1, 3, 16, 32), torch.rand(1, 8, 4, 8))
+    assert len(head.train()(*args)) == len(head.eval()(*args)) + 1
