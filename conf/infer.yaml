@@ -1,9 +1,14 @@
 # mestereo infer: your own multi-exposure stereo images -> fused disparity, per-exposure disparities
-# and weights, the Mertens-fused left image, and with a calibration depth and a coloured point cloud.
+# and weights, the Mertens-fused left image, the left view's radiance map (with exposure times: EXIF,
+# exposures.txt), and with a calibration depth and a coloured point cloud.
 # Input: data.root=<folder> (layout: mestereo.data.folder), or explicit lists:
 #   data.root=null data.dataset.left=[a.png,b.png] data.dataset.right=[c.png,d.png] data.dataset.calib=calib.txt
 defaults:
   - config
+  - hdr: debevec  # the left view's radiance map (fused_radiance.hdr/.exr/.png); hdr=robertson merges with Robertson's
   - override fusion: confident  # the apps' fusion; fusion=fixed gives the paper's
   - override data: folder
   - _self_
+
+infer:
+  ply_hdr_colors: false  # also store the radiance of each point in the PLY (float hdr_red, hdr_green, hdr_blue)

@@ -1,7 +1,9 @@
 """``mestereo demo``: the method on the embedded sample, with pictures and a table against the ground truth.
 
 Per exposure a disparity from the configured backend (the shipped Du2CNN by default, ``backend=sgbm``
-for OpenCV SGBM), the disparity fusion, the Mertens fusion of the left images; everything goes into
+for OpenCV SGBM), the disparity fusion, the Mertens fusion of the left images and their radiance map
+(``fused_radiance.hdr``, ``.exr`` with the ``hdr`` extra, a tone-mapped ``.png``; ``+hdr=robertson`` merges
+with Robertson's method); everything goes into
 Hydra's output folder and the table (EPE, bad-2, density of every exposure and of the fused map; holes count as bad) is
 printed. Everything comes from the config, so ``mestereo demo backend=... fusion=...`` works.
 """
@@ -16,8 +18,8 @@ import torch
 from omegaconf import DictConfig
 
 from mestereo.apps.errors import UserError, reporting_user_errors, user_input
-from mestereo.apps.io import choice, open_dataset, output_dir, write_map_pfm, write_scene_pictures
-from mestereo.apps.scene import build_method, run_scene
+from mestereo.apps.io import choice, open_dataset, output_dir, write_map_pfm, write_radiance, write_scene_pictures
+from mestereo.apps.scene import build_method, hdr_config, run_scene, with_radiance
 from mestereo.apps.scoring import scene_rows
 from mestereo.apps.tables import Metric, metric_table, write_csv
 from mestereo.config import config_dir
@@ -52,12 +54,14 @@ def run(cfg: DictConfig) -> list[dict[str, object]]:
     with user_input():
         item = dataset[cfg.demo.scene]
     pipeline, image_fusion = build_method(cfg)
-    result = run_scene(pipeline, image_fusion, item, cfg.device)
+    hdr = hdr_config(cfg)
+    result = with_radiance(run_scene(pipeline, image_fusion, item, cfg.device), hdr)
     rows = scene_rows(result, with_oracle=False, with_depth=False)
 
     out = output_dir()
     write_map_pfm(out / "fused_disparity.pfm", result.fused)
     write_scene_pictures(out, result)
+    write_radiance(out, result, hdr.get("exr"))
     columns = ["method", *(key for key, _ in DEMO_COLUMNS)]
     write_csv(out / "table.csv", rows, columns)
     title = f"{result.name}: backend={choice('backend')}, fusion={choice('fusion')} (holes count as bad)"

@@ -7,8 +7,11 @@ Input: a folder (``data=folder``, the default here: ``data.root=<folder>``, layo
 
 Output, in Hydra's output folder (one subfolder per scene when there are several): the fused
 disparity (PFM + colour PNG), every exposure's disparity and weight map (PNG), the Mertens-fused left
-image (PNG), an overview, and with a calibration the depth (PFM, in the baseline's unit) and a
-coloured point cloud (PLY) — the RGB-D a 3D HDR display needs.
+image (PNG), an overview, the left view's radiance map when the exposure times are known (EXIF or
+``exposures.txt``, see :mod:`mestereo.data.folder`; ``fused_radiance.hdr``, ``.exr`` with the ``hdr``
+extra, a tone-mapped ``.png``; ``hdr=robertson`` merges with Robertson's method), and with a calibration
+the depth (PFM, in the baseline's unit) and a coloured point cloud (PLY; ``infer.ply_hdr_colors=true``
+adds the radiance as float colours) — the RGB-D a 3D HDR display needs.
 """
 
 from __future__ import annotations
@@ -23,8 +26,15 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from mestereo.apps.errors import reporting_user_errors, user_input
-from mestereo.apps.io import open_dataset, output_dir, scene_folder, write_map_pfm, write_scene_pictures
-from mestereo.apps.scene import SceneResult, build_method, run_scene
+from mestereo.apps.io import (
+    open_dataset,
+    output_dir,
+    scene_folder,
+    write_map_pfm,
+    write_radiance,
+    write_scene_pictures,
+)
+from mestereo.apps.scene import SceneResult, build_method, hdr_config, run_scene, with_radiance
 from mestereo.config import config_dir
 
 
@@ -38,19 +48,28 @@ def camera(calib: Mapping[str, object]) -> dict[str, object]:
     return out
 
 
-def write_outputs(folder: Path, result: SceneResult) -> list[Path]:
-    """Every output of one scene; returns the files written."""
+def write_outputs(
+    folder: Path, result: SceneResult, ply_hdr_colors: bool = False, exr: bool | None = None
+) -> list[Path]:
+    """Every output of one scene; returns the files written.
+
+    With ``result.radiance`` (:func:`~mestereo.apps.scene.with_radiance`) also ``fused_radiance.hdr``,
+    ``.exr`` (``exr``: ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``,
+    and with ``ply_hdr_colors`` the point cloud carries the radiance as float colours.
+    """
     from mestereo.geometry import disparity_to_depth, disparity_to_points, write_ply
 
     written = [write_map_pfm(folder / "fused_disparity.pfm", result.fused)]
     written += write_scene_pictures(folder, result)
+    written += write_radiance(folder, result, exr)
     if result.calib is not None:
         c = camera(result.calib)
         depth = disparity_to_depth(result.fused[None], c["baseline"], c["focal"], c["doffs"])[0]
         written.append(write_map_pfm(folder / "depth.pfm", depth))
         points, colors = disparity_to_points(result.fused[None], result.fused_image[None], c)
         path = folder / "point_cloud.ply"
-        count = write_ply(path, points, colors)
+        radiance = result.radiance.permute(1, 2, 0)[None] if ply_hdr_colors and result.radiance is not None else None
+        count = write_ply(path, points, colors, hdr_colors=radiance)
         written.append(path)
         print(f"{result.name}: {count} points in {path.name}")
     else:
@@ -64,12 +83,14 @@ def run(cfg: DictConfig) -> Path:
     scenes = open_dataset(cfg)
     count = len(scenes)
     pipeline, image_fusion = build_method(cfg)
+    hdr = hdr_config(cfg)
     out = output_dir()
     for i in tqdm(range(count), desc="infer", unit="scene", dynamic_ncols=True, disable=count == 1):
         with user_input(f"scene {i + 1}"):
             item = scenes[i]
-        result = run_scene(pipeline, image_fusion, item, cfg.device)
-        write_outputs(out if count == 1 else out / scene_folder(i, result.name), result)
+        result = with_radiance(run_scene(pipeline, image_fusion, item, cfg.device), hdr)
+        write_outputs(out if count == 1 else out / scene_folder(i, result.name), result,
+                      ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"))
     print(f"wrote {out}")
     return out
 

@@ -64,7 +64,9 @@ def write_scene_pictures(
     folder: str | Path, result: SceneResult, oracle: torch.Tensor | None = None
 ) -> list[Path]:
     """Colour-mapped disparities (one scale: the ground truth's, else the fused map's), weight maps,
-    the fused image and an overview grid of them all. Returns the files written."""
+    the fused image and an overview grid of them all, with the Reinhard tone-mapped radiance beside the
+    Mertens fusion when ``result.radiance`` is set (:func:`~mestereo.apps.scene.with_radiance`). Returns
+    the files written."""
     folder = Path(folder)
     spread = 0.0 if result.gt is not None else 1.0  # the fused map's outliers should not set the scale
     vmin, vmax = vis.disparity_range(result.gt, result.fused, percentile=spread)
@@ -81,7 +83,12 @@ def write_scene_pictures(
     fused, image = colour(result.fused), vis.rgb(result.fused_image)
     written.append(vis.write_png(folder / "fused_disparity.png", fused))
     written.append(vis.write_png(folder / "fused_image.png", image))
-    last_row = [("fused image (Mertens)", image), ("fused disparity", fused)]
+    last_row = [("fused image (Mertens)", image)]
+    if result.radiance is not None:
+        from mestereo.hdr import tonemap_reinhard
+
+        last_row.append(("HDR radiance (Reinhard)", vis.rgb(tonemap_reinhard(result.radiance[None].float())[0])))
+    last_row.append(("fused disparity", fused))
     if result.gt is not None:
         gt = colour(result.gt)
         written.append(vis.write_png(folder / "gt_disparity.png", gt))
@@ -93,6 +100,20 @@ def write_scene_pictures(
     overview = vis.grid([lefts, disps, weights, last_row])
     written.append(vis.write_png(folder / "overview.png", overview))
     return written
+
+
+def write_radiance(folder: str | Path, result: SceneResult, exr: bool | None = None) -> list[Path]:
+    """The left view's radiance map, when ``result`` has one: ``fused_radiance.hdr``, ``.exr`` (``exr``:
+    ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``
+    (:func:`~mestereo.hdr.save_radiance`). Returns the files written."""
+    from mestereo.hdr import save_radiance
+
+    if result.radiance is None:
+        return []
+    try:
+        return save_radiance(folder, result.radiance, exr=exr)
+    except ImportError as error:  # hdr.exr=true without the package
+        raise UserError(f"hdr.exr=true: {error}") from None
 
 
 #: Errors (px) shown from dark blue (0) to dark red (this value and more) in the disagreement map.

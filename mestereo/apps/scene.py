@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
-from mestereo.apps.errors import UserError
+from mestereo.apps.errors import UserError, user_input
+from mestereo.hdr.times import times_from_evs
 
 
 @dataclass
@@ -28,6 +29,9 @@ class SceneResult:
         gt: ground-truth disparity ``(1, H, W)`` (NaN unknown) or ``None``.
         calib: the scene's calibration (``baseline``, ``focal``, ``doffs``, ...) or ``None``.
         evs: the exposure values (EV) when the item gives them, else ``None``.
+        times: exposure times ``(N,)`` float64 in seconds (the item's ``times``, else ``2^EV`` of its
+            EVs), or ``None`` when neither is known.
+        radiance: the left view's linear radiance map ``(3, H, W)`` (:func:`with_radiance`), or ``None``.
     """
 
     name: str
@@ -39,6 +43,8 @@ class SceneResult:
     gt: torch.Tensor | None
     calib: Mapping[str, object] | None
     evs: list[float] | None
+    times: torch.Tensor | None = None
+    radiance: torch.Tensor | None = None
 
     @property
     def labels(self) -> list[str]:
@@ -55,6 +61,48 @@ def exposure_values(item: Mapping[str, object], n: int) -> list[float] | None:
         return None
     evs = [float(e) for e in (evs.tolist() if isinstance(evs, torch.Tensor) else evs)]
     return evs if len(evs) == n else None
+
+
+def exposure_times(item: Mapping[str, object], n: int) -> torch.Tensor | None:
+    """The item's exposure times ``(N,)`` float64: its ``times``, else ``2^EV`` of its EVs; ``None`` when
+    it gives neither (one per exposure). A :class:`UserError` for times that do not fit the stack."""
+    times = item.get("times")
+    if times is None:
+        evs = exposure_values(item, n)
+        return None if evs is None else times_from_evs(evs)
+    times = torch.as_tensor(times, dtype=torch.float64).reshape(-1)
+    name = item.get("name", "?")
+    if times.numel() != n:
+        raise UserError(f"scene {name}: {times.numel()} exposure times for {n} exposures")
+    if not bool((times > 0).all()) or not bool(times.isfinite().all()):
+        raise UserError(f"scene {name}: exposure times must be positive, got {times.tolist()}")
+    return times
+
+
+def hdr_config(cfg: DictConfig) -> DictConfig:
+    """The ``hdr`` config group of ``cfg`` (``hdr=debevec|robertson|learnable``), else ``conf/hdr/debevec.yaml``."""
+    from mestereo.config import config_dir
+
+    hdr = cfg.get("hdr")
+    return hdr if hdr is not None else OmegaConf.load(config_dir() / "hdr" / "debevec.yaml")
+
+
+def with_radiance(result: SceneResult, hdr: Mapping) -> SceneResult:
+    """``result`` with the radiance map of its left view, the HDR half of 3D HDR content.
+
+    The response is recovered from the left bracket (``hdr.calibrate``: ``samples``, ``smoothness``) and
+    the bracket merged with ``hdr.merge.method`` (:func:`~mestereo.hdr.radiance_map`). ``result`` is
+    returned unchanged for a single exposure or unknown exposure times.
+    """
+    from mestereo.hdr import radiance_map
+
+    if result.times is None or result.left.shape[0] < 2:
+        return result
+    with user_input("hdr"):
+        radiance, _ = radiance_map(result.left, result.times, method=str(hdr["merge"]["method"]),
+                                   samples=int(hdr["calibrate"]["samples"]),
+                                   smoothness=float(hdr["calibrate"]["smoothness"]))
+    return replace(result, radiance=radiance)
 
 
 def calibration(item: Mapping[str, object]) -> dict[str, float] | None:
@@ -169,4 +217,5 @@ def run_scene(
         gt=gt.float().cpu() if isinstance(gt, torch.Tensor) else None,
         calib=calibration(item),
         evs=exposure_values(item, stack.shape[1]),
+        times=exposure_times(item, stack.shape[1]),
     )

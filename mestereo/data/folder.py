@@ -17,6 +17,10 @@ one item per scene in name order. Or give the files explicitly:
 ``calib.txt`` follows the Middlebury 2014 format (``cam0=[f 0 cx; 0 f cy; 0 0 1]``, ``doffs=``,
 ``baseline=``; a ``focal=`` line may replace ``cam0``) and must give the focal length, ``doffs`` and
 ``baseline``; without one the item's ``calib`` is ``{}`` (disparity only, no depth).
+
+Exposure times (for the radiance map, :mod:`mestereo.hdr`): from the left images' EXIF
+(``ExposureTime``, ``FNumber``, ``ISOSpeedRatings``), else from an ``exposures.txt`` in ``left/`` or
+beside it (one ``seconds`` or ``name seconds`` per line, ``1/250`` allowed).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from torch.utils.data import Dataset
 from mestereo.data.calib import DEPTH_FIELDS, read_calib
 from mestereo.data.errors import DataFileError, MissingDataError, problem
 from mestereo.data.images import IMAGE_EXTENSIONS, check_same_size, read_image
+from mestereo.hdr.times import capture_times
 
 
 def _images_in(folder: Path) -> list[Path]:
@@ -55,7 +60,8 @@ class StereoFolder(Dataset):
     """Multi-exposure stereo images from a folder (see the module notes) or from explicit file lists.
 
     Items: ``{"stereo": (N, 2, 3, H, W), "calib": dict or {}, "name": str}`` (no ``disparity``:
-    there is no ground truth).
+    there is no ground truth), and ``"times"`` ``(N,)`` float64 when the left images' EXIF or an
+    ``exposures.txt`` gives their exposure times (:func:`~mestereo.hdr.capture_times`).
 
     Args:
         root: a scene folder with ``left/`` and ``right/``, or a folder of such scene folders.
@@ -148,4 +154,7 @@ class StereoFolder(Dataset):
             "calib": dict(scene["calib"]),
             "name": scene["name"],
         }
+        times = capture_times(scene["left"])
+        if times is not None:
+            item["times"] = times
         return self.transform(item) if self.transform else item

@@ -22,6 +22,7 @@ from torch.utils.data import Dataset
 
 from mestereo.data.calib import scale_calib
 from mestereo.data.stack import ExposureSettings
+from mestereo.hdr.times import times_from_evs
 
 MOTORCYCLE_FULL_CALIB = {
     "cam0": torch.tensor([[3979.911, 0, 1244.772], [0, 3979.911, 1019.507], [0, 0, 1]], dtype=torch.float64),
@@ -88,7 +89,8 @@ def sample_motorcycle(
             ``quantize``, ``same_noise``).
 
     Returns:
-        ``{"stereo": (N, 2, 3, 500, 741), "disparity": (1, 500, 741), "calib": dict, "name": "Motorcycle"}``.
+        ``{"stereo": (N, 2, 3, 500, 741), "disparity": (1, 500, 741), "calib": dict, "name": "Motorcycle",
+        "evs": list, "times": (N,)}``: ``times`` are the exposure times ``2^EV`` in seconds, float64.
 
     Example:
         >>> item = sample_motorcycle()
@@ -107,6 +109,7 @@ def _motorcycle_item(settings: ExposureSettings, seed: int) -> dict:
         "calib": motorcycle_calib(),
         "name": "Motorcycle",
         "evs": settings.exposure_values(),
+        "times": times_from_evs(settings.exposure_values()),
     }
 
 

@@ -77,18 +77,20 @@ def disparity_to_points(
 
 
 def write_ply(path: str | Path, points: torch.Tensor, colors: torch.Tensor | None = None, *,
-              binary: bool = True) -> int:
+              binary: bool = True, hdr_colors: torch.Tensor | None = None) -> int:
     """Write a point cloud as a PLY file (binary little-endian, or ASCII with ``binary=False``).
 
-    Vertices are ``float x, y, z`` and, with colours, ``uchar red, green, blue``. Rows whose point
-    is not finite (the holes of :func:`disparity_to_points`) are skipped, since PLY viewers do not
-    agree on NaN.
+    Vertices are ``float x, y, z``, with colours ``uchar red, green, blue``, and with HDR colours
+    ``float hdr_red, hdr_green, hdr_blue`` (linear radiance, e.g. :func:`~mestereo.hdr.radiance_map`'s).
+    Rows whose point is not finite (the holes of :func:`disparity_to_points`) are skipped, since PLY
+    viewers do not agree on NaN.
 
     Args:
         path: output file.
         points: ``(M, 3)`` (or any ``(..., 3)``, flattened) float points.
         colors: ``(M, 3)`` (or ``(..., 3)`` matching ``points``) uint8 RGB, or None.
         binary: binary little-endian (default, compact) or ASCII.
+        hdr_colors: ``(M, 3)`` (or ``(..., 3)`` matching ``points``) float linear RGB, or None.
 
     Returns:
         the number of vertices written.
@@ -116,12 +118,24 @@ def write_ply(path: str | Path, points: torch.Tensor, colors: torch.Tensor | Non
             raise TypeError(f"colors must be uint8, got dtype {colors.dtype}")
         rgb = colors.detach().reshape(-1, 3).cpu().numpy()
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    if hdr_colors is not None:
+        check_tensor(hdr_colors, "hdr_colors")
+        if hdr_colors.shape != points.shape:
+            raise ValueError(
+                f"hdr_colors must have the shape of points {tuple(points.shape)}, got {tuple(hdr_colors.shape)}"
+            )
+        check_float(hdr_colors, "hdr_colors")
+        radiance = hdr_colors.detach().reshape(-1, 3).to("cpu", torch.float32).numpy()
+        fields += [("hdr_red", "<f4"), ("hdr_green", "<f4"), ("hdr_blue", "<f4")]
     vertices = np.empty(int(keep.sum()), dtype=fields)
     for i, axis in enumerate("xyz"):
         vertices[axis] = xyz[keep, i]
     if colors is not None:
         for i, channel in enumerate(("red", "green", "blue")):
             vertices[channel] = rgb[keep, i]
+    if hdr_colors is not None:
+        for i, channel in enumerate(("hdr_red", "hdr_green", "hdr_blue")):
+            vertices[channel] = radiance[keep, i]
 
     types = {"<f4": "float", "u1": "uchar"}
     header = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
@@ -135,6 +149,6 @@ def write_ply(path: str | Path, points: torch.Tensor, colors: torch.Tensor | Non
         else:
             # float64 columns hold float32 and uint8 exactly; %.9g round-trips float32.
             table = np.stack([vertices[name].astype(np.float64) for name, _ in fields], axis=1)
-            formats = ["%.9g"] * 3 + ["%d"] * (len(fields) - 3)
+            formats = ["%.9g" if kind == "<f4" else "%d" for _, kind in fields]
             np.savetxt(out, table, fmt=formats)
     return len(vertices)

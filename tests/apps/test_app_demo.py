@@ -1,6 +1,7 @@
 import csv
 import math
 
+import cv2
 import numpy as np
 import pytest
 from app_helpers import run_app
@@ -50,6 +51,10 @@ def test_demo_writes_every_file_and_says_where(demo):
         assert skio.imread(out / name).shape == (500, 741, 3)
     assert skio.imread(out / "overview.png").ndim == 3
     assert read_pfm(out / "fused_disparity.pfm").shape == (500, 741)
+    # the sample's times are 2^EV: the left view's radiance map, as OpenCV reads it, and its preview
+    radiance = cv2.imread(str(out / "fused_radiance.hdr"), cv2.IMREAD_ANYDEPTH | cv2.IMREAD_COLOR)
+    assert radiance.shape == (500, 741, 3) and radiance.dtype == np.float32 and (radiance > 0).mean() > 0.99
+    assert skio.imread(out / "fused_radiance.png").shape == (500, 741, 3)
     lines = [line for line in (out / "table.md").read_text().splitlines() if line.startswith("|")]
     assert len(lines) == 2 + EXPOSURES + 1  # header, separator, exposures, fused
     assert f"wrote {out}" in run.out

@@ -29,6 +29,7 @@ def test_infer_writes_the_rgbd_outputs(inferred):
         assert skio.imread(out / f"exp{k}_weight.png").shape == (*SIZE, 3)
     for name in ("fused_disparity.png", "fused_image.png", "overview.png"):
         assert skio.imread(out / name).ndim == 3
+    assert not list(out.glob("fused_radiance.*"))  # no exposure times (EXIF, exposures.txt): no radiance map
     assert f"wrote {out}" in run.out
 
 

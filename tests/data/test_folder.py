@@ -38,6 +38,28 @@ def test_folder_layout_in_name_order_with_calibration(tmp_path):
     assert (item["calib"]["focal"], item["calib"]["doffs"], item["calib"]["baseline"]) == (500.0, 2.0, 120.0)
 
 
+def test_exposure_times_from_exposures_txt_beside_the_views(tmp_path):
+    write_capture(tmp_path / "garden", calib=False)
+    assert "times" not in StereoFolder(tmp_path / "garden")[0]  # neither EXIF nor exposures.txt
+    (tmp_path / "garden" / "exposures.txt").write_text("2_ev+2.png 4\n0_ev-2.png 1/4  # darkest\n1_ev0.png 1\n")
+    times = StereoFolder(tmp_path / "garden")[0]["times"]
+    assert times.dtype == torch.float64 and times.tolist() == [0.25, 1.0, 4.0]  # in the images' order
+
+
+def test_exposure_times_from_exif(tmp_path):
+    from PIL import Image
+
+    write_capture(tmp_path / "garden", calib=False)
+    for k, seconds in enumerate((1 / 200, 1 / 50, 1 / 12.5)):  # cameras write EXIF into JPEGs
+        path = next((tmp_path / "garden" / "left").glob(f"{k}_*.png"))
+        exif = Image.Exif()
+        exif.get_ifd(0x8769)[0x829A] = seconds  # ExposureTime
+        with Image.open(path) as image:
+            image.save(path.with_suffix(".jpg"), exif=exif)
+        path.unlink()
+    np.testing.assert_allclose(StereoFolder(tmp_path / "garden")[0]["times"].numpy(), [0.005, 0.02, 0.08])
+
+
 def test_folder_of_scenes_and_explicit_lists(tmp_path):
     write_capture(tmp_path / "scenes" / "one", calib=False)
     write_capture(tmp_path / "scenes" / "two")

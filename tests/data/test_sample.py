@@ -37,8 +37,10 @@ def photometric_error(left, right, disparity):
 
 
 def test_default_item_form(default_item):
-    assert set(default_item) == {"stereo", "disparity", "calib", "name", "evs"}
+    assert set(default_item) == {"stereo", "disparity", "calib", "name", "evs", "times"}
     assert default_item["evs"] == [-2.0, 0.0, 2.0]
+    # exposure times 2^EV seconds: a quarter, one and four seconds
+    assert default_item["times"].dtype == torch.float64 and default_item["times"].tolist() == [0.25, 1.0, 4.0]
     stereo = default_item["stereo"]
     assert stereo.shape == (3, 2, 3, 500, 741) and stereo.dtype == torch.float32
     assert stereo.min() >= 0 and stereo.max() <= 1

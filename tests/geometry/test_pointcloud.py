@@ -65,6 +65,10 @@ def test_exceptions():
         write_ply("unused.ply", torch.rand(4, 3), torch.rand(4, 3))
     with pytest.raises(ValueError, match="colors must have the shape"):
         write_ply("unused.ply", torch.rand(4, 3), torch.zeros(3, 3, dtype=torch.uint8))
+    with pytest.raises(ValueError, match="hdr_colors must have the shape"):
+        write_ply("unused.ply", torch.rand(4, 3), hdr_colors=torch.rand(4, 1))
+    with pytest.raises(TypeError, match="hdr_colors must be a floating-point tensor"):
+        write_ply("unused.ply", torch.rand(4, 3), hdr_colors=torch.ones(4, 3, dtype=torch.int32))
 
 
 @pytest.fixture
@@ -89,6 +93,29 @@ def test_write_binary_ply(tmp_path, cloud):
                                        ("b", "u1")])
     assert table[0].tolist() == (1.0, -2.5, 3.25, 255, 0, 7)
     assert table[1]["z"] == np.float32(1e4) and (table[1]["r"], table[1]["g"], table[1]["b"]) == (9, 128, 64)
+
+
+HDR_PROPERTIES = ["property float hdr_red", "property float hdr_green", "property float hdr_blue"]
+
+
+def test_write_ply_with_hdr_colours(tmp_path, cloud):
+    points, colors = cloud
+    radiance = torch.tensor([[0.5, 1e3, 2.0**-20], [1.0, 1.0, 1.0], [7.25, 0.0, 65504.0 * 4]])
+    path = tmp_path / "cloud.ply"
+    assert write_ply(path, points, colors, hdr_colors=radiance) == 2
+    header, body = read_ply(path)
+    assert header[6:12] == ["property uchar red", "property uchar green", "property uchar blue", *HDR_PROPERTIES]
+    table = np.frombuffer(body, dtype=[("xyz", "<f4", 3), ("rgb", "u1", 3), ("hdr", "<f4", 3)])
+    assert len(body) == 2 * (3 * 4 + 3 + 3 * 4)
+    # the hole's row is skipped; float32 keeps values beyond half precision's range
+    np.testing.assert_array_equal(table["hdr"], radiance[[0, 2]].numpy())
+    np.testing.assert_array_equal(table["rgb"], colors[[0, 2]].numpy())
+
+    assert write_ply(path, points, hdr_colors=radiance, binary=False) == 2
+    header, body = read_ply(path)
+    assert header[3:9] == ["property float x", "property float y", "property float z", *HDR_PROPERTIES]
+    rows = np.array([line.split() for line in body.decode("ascii").splitlines()], dtype=np.float32)
+    np.testing.assert_array_equal(rows[:, 3:], radiance[[0, 2]].numpy())
 
 
 def test_write_ascii_ply_without_colours(tmp_path, cloud):
