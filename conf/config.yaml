@@ -9,6 +9,12 @@ defaults:
 
 seed: 0
 device: cpu
+overwrite: false  # true: write into a hydra.run.dir that holds another run's results (mestereo.apps.rundir)
+
+hydra:
+  callbacks:
+    run_folders:  # a folder of its own for every run; no silent overwrite
+      _target_: mestereo.apps.rundir.RunFolders
 
 # The method every app runs: a per-exposure stereo backend followed by a disparity fusion.
 pipeline:

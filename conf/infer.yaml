@@ -12,3 +12,8 @@ defaults:
 
 infer:
   ply_hdr_colors: false  # also store the radiance of each point in the PLY (float hdr_red, hdr_green, hdr_blue)
+  # Larger images are refused with their estimated peak memory (mestereo.apps.tiling), or with tile=true run
+  # through the backend in windows of at most this size: SGBM in full-width strips, others in tiles
+  max_megapixels: 8.0    # null: no limit
+  tile: false
+  tile_overlap: 160      # px each window reaches past its core: >= the largest disparity (the shipped network: 143 px)

@@ -36,8 +36,9 @@ def check_shape(x: torch.Tensor, name: str, layout: str, **fixed: int) -> None:
 
 
 def check_range(x: torch.Tensor, name: str, low: float = 0.0, high: float = 1.0) -> None:
-    """Finite values in [low, high]; the check is skipped while tracing/compiling."""
-    if torch.compiler.is_compiling() or x.numel() == 0:
+    """Finite values in [low, high]; the check is skipped while tracing/compiling and on the meta device
+    (no values: shape checks only)."""
+    if torch.compiler.is_compiling() or x.numel() == 0 or x.is_meta:
         return
     lo, hi = torch.aminmax(x.detach())
     if not (torch.isfinite(lo) and torch.isfinite(hi)) or lo < low or hi > high:

@@ -39,6 +39,13 @@ class StereoFusionPipeline(nn.Module):
 
     def __init__(self, backend: nn.Module, fusion: nn.Module) -> None:
         super().__init__()
+        if not isinstance(backend, nn.Module):
+            raise TypeError(f"backend must be an nn.Module mapping a pair (B, 2, 3, H, W) to a disparity "
+                            f"(B, 1, H, W), got {type(backend).__name__}")
+        methods = all(callable(getattr(fusion, m, None)) for m in ("weights", "blend"))
+        if not isinstance(fusion, nn.Module) or not methods:
+            raise TypeError(f"fusion must be an nn.Module with weights() and blend() (e.g. DisparityFusion), "
+                            f"got {type(fusion).__name__}")
         self.backend = backend
         self.fusion = fusion
 

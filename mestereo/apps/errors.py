@@ -8,6 +8,7 @@ exits with status 2. Anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -82,18 +83,58 @@ def config_error_message(error: BaseException) -> str:
     return one_line(message)
 
 
+def instantiation_message(error: BaseException) -> str | None:
+    """One line for a constructor's ``ValueError``/``TypeError`` that Hydra's ``instantiate`` wrapped: the
+    argument named in the config's terms (``fusion.sigma must be ...``, not ``pipeline.fusion``)."""
+    cause = error.__cause__
+    if not isinstance(cause, ValueError | TypeError):
+        return None
+    found = re.search(r"full_key: (\S+)", str(error))
+    # the pipeline's stages are the config's groups: pipeline.fusion is what fusion=... and fusion.x=... set
+    node = found.group(1).removeprefix("pipeline.") if found else ""
+    text = one_line(str(cause))
+    word = re.match(r"(\w+) ", text)
+    if node and word:
+        return f"{node}.{text}"
+    return f"{node}: {text}" if node else text
+
+
+#: What a command-line value that Hydra's lexer refuses needs.
+QUOTE_HINT = ("quote a value with spaces or non-ASCII characters, the quotes inside the shell's: "
+              "'data.root=\"my folder\"'")
+
+
+def environment_message(error: BaseException) -> str | None:
+    """One line for a fault of the machine rather than of the code: a file or folder that cannot be
+    written, memory that runs out."""
+    import torch
+
+    if isinstance(error, MemoryError | torch.OutOfMemoryError) or (
+            isinstance(error, RuntimeError) and "not enough memory" in str(error)):
+        return ("out of memory: give smaller images, or run them in tiles (infer.tile=true, "
+                "infer.max_megapixels=...)")
+    if isinstance(error, OSError) and error.filename is not None:
+        return describe(error)
+    return None
+
+
 def error_message(error: BaseException) -> str | None:
-    """The one-line message for a user or configuration error, ``None`` for anything else (a bug)."""
-    from hydra.errors import CompactHydraException
+    """The one-line message for a user, configuration or environment error, ``None`` for anything else
+    (a bug)."""
+    from hydra.errors import CompactHydraException, InstantiationException, OverrideParseException
     from omegaconf.errors import MissingMandatoryValue
 
     if isinstance(error, UserError):
         return one_line(str(error))
     if isinstance(error, MissingMandatoryValue):
         return f"{error.full_key} is not set: give it on the command line ({error.full_key}=...)"
+    if isinstance(error, InstantiationException) and (message := instantiation_message(error)):
+        return message
+    if isinstance(error, OverrideParseException):
+        return f"{config_error_message(error)} ({QUOTE_HINT})"
     if isinstance(error, CompactHydraException):
         return config_error_message(error)
-    return None
+    return environment_message(error)
 
 
 def report(prog: str, message: str) -> int:

@@ -21,7 +21,9 @@ disagreement, and the per-scene table with its mean and worst scene in ``summary
 
 from __future__ import annotations
 
+import csv
 import math
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -117,18 +119,59 @@ def agreement_summary(rows: list[dict[str, object]]) -> str:
     ])
 
 
+#: The CSV files of one scene's rows, and their columns.
+LOGS = {"scenes.csv": SCENE_COLUMNS, "agreement.csv": AGREEMENT_COLUMNS}
+
+
+def finished_rows(path: Path, columns: Sequence[str]) -> list[dict[str, object]]:
+    """The complete scenes' rows of an earlier run's ``scenes.csv`` or ``agreement.csv`` (metrics as
+    floats): a scene scored against ground truth is complete with its fused and oracle rows; a row cut
+    short by a killed run is left out."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("scene") and None not in r.values()]
+    text = {"scene", "method", "kind", "exposure", "ev"}
+    rows = [{k: (v if k in text else as_float(v)) for k, v in r.items() if k in columns} for r in rows]
+    if "kind" not in columns:
+        return rows
+    complete = {r["scene"] for r in rows if r["kind"] == "oracle"} & {r["scene"] for r in rows if r["kind"] == "fused"}
+    return [r for r in rows if r["scene"] in complete]
+
+
 class Logs:
     """The run's CSV files, each started when its first row comes (a data set without ground truth
-    writes no ``scenes.csv``)."""
+    writes no ``scenes.csv``). In a folder where an earlier evaluate stopped, its complete scenes are
+    kept (:attr:`previous`) and the files continue after them."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
         self.logs: dict[str, CsvLog] = {}
+        self.previous = {name: finished_rows(out / name, columns) for name, columns in LOGS.items()}
+        self.scenes: set[str] = set()
+        for name, rows in self.previous.items():
+            if rows:
+                write_csv(out / f".{name}.tmp", rows, LOGS[name])
+                os.replace(out / f".{name}.tmp", out / name)  # the complete rows, then appended to
+                self.logs[name] = CsvLog(out / name, LOGS[name], append=True)
+                self.scenes.update(str(r["scene"]) for r in rows)
+
+    def done(self, scene: str) -> tuple[list[dict[str, object]], list[dict[str, object]]] | None:
+        """An earlier run's rows of ``scene`` (scene rows, agreement rows), or ``None`` when it has none."""
+        if scene not in self.scenes:
+            return None
+        return tuple([r for r in self.previous[name] if r["scene"] == scene] for name in LOGS)
 
     def write(self, name: str, columns: Sequence[str], rows: list[dict[str, object]]) -> None:
         if name not in self.logs:
             self.logs[name] = CsvLog(self.out / name, columns)
         self.logs[name].write(rows)
+        self.scenes.update(str(r["scene"]) for r in rows)
+
+
+def valid_ground_truth(gt: object) -> bool:
+    """No ground truth at all (``None``: scored by agreement), or one with a usable pixel (finite, > 0)."""
+    return not isinstance(gt, torch.Tensor) or bool((torch.isfinite(gt) & (gt > 0)).any())
 
 
 @dataclass
@@ -151,6 +194,13 @@ def evaluate_scene(
     reference = methods.reference
     with user_input(f"scene {index + 1}"):
         item = dataset[index]
+    earlier = logs.done(str(item.get("name", "scene")))
+    if earlier is not None:
+        return earlier
+    if not valid_ground_truth(item.get("disparity")):
+        tqdm.write(f"warning: scene {index + 1} ({item.get('name', '?')}) skipped: its ground truth has no "
+                   "valid pixel (all unknown or <= 0)", file=sys.stderr)
+        return [], []
     result = run_scene(methods.pipeline, methods.image_fusion, item, cfg.device)
     folder = out / "scenes" / scene_folder(index, result.name)
     if has_ground_truth(result) or reference is None:  # no reference: scene_rows names the missing ground truth
@@ -186,6 +236,8 @@ def run(cfg: DictConfig) -> Path:
 
     out = output_dir()
     logs = Logs(out)
+    if logs.scenes:
+        print(f"continuing in {out}: {len(logs.scenes)} scene(s) already scored there are kept, not run again")
     rows: list[dict[str, object]] = []
     agreement: list[dict[str, object]] = []
     try:
@@ -195,8 +247,10 @@ def run(cfg: DictConfig) -> Path:
                 rows.extend(scored)
                 agreement.extend(agreed)
     except KeyboardInterrupt:
-        finished = len({r["scene"] for r in rows}) + len(agreement)
-        print(f"interrupted: the {finished} finished scene(s) are in {', '.join(map(str, logs.logs))} of {out}")
+        # what is on disk counts, also a scene whose pictures were being drawn
+        files = ", ".join(logs.logs) or "no file yet"
+        print(f"interrupted: the {len(logs.scenes)} finished scene(s) are in {files} of {out}; the same "
+              f"command with hydra.run.dir={out} continues")
         raise
 
     parts = [title()]

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from mestereo.apps.errors import reporting_user_errors, user_input
 from mestereo.apps.io import (
+    choice,
     open_dataset,
     output_dir,
     scene_folder,
@@ -35,7 +36,9 @@ from mestereo.apps.io import (
     write_scene_pictures,
 )
 from mestereo.apps.scene import SceneResult, build_method, hdr_config, run_scene, with_radiance
+from mestereo.apps.tiling import fit_to_memory
 from mestereo.config import config_dir
+from mestereo.data.calib import check_depth_range
 
 
 def camera(calib: Mapping[str, object]) -> dict[str, object]:
@@ -59,6 +62,9 @@ def write_outputs(
     """
     from mestereo.geometry import disparity_to_depth, disparity_to_points, write_ply
 
+    if result.calib is not None:
+        with user_input(f"scene {result.name}"):
+            check_depth_range(result.fused, result.calib, "calibration")
     written = [write_map_pfm(folder / "fused_disparity.pfm", result.fused)]
     written += write_scene_pictures(folder, result)
     written += write_radiance(folder, result, exr)
@@ -88,7 +94,8 @@ def run(cfg: DictConfig) -> Path:
     for i in tqdm(range(count), desc="infer", unit="scene", dynamic_ncols=True, disable=count == 1):
         with user_input(f"scene {i + 1}"):
             item = scenes[i]
-        result = with_radiance(run_scene(pipeline, image_fusion, item, cfg.device), hdr)
+        fitted = fit_to_memory(pipeline, item, cfg.infer, choice("backend"))
+        result = with_radiance(run_scene(fitted, image_fusion, item, cfg.device), hdr)
         write_outputs(out if count == 1 else out / scene_folder(i, result.name), result,
                       ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"))
     print(f"wrote {out}")

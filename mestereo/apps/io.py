@@ -17,10 +17,16 @@ from mestereo.apps.scene import SceneResult
 
 
 def output_dir() -> Path:
-    """The running Hydra job's output folder (``hydra.run.dir``, or the job's folder in a multirun)."""
+    """The running Hydra job's output folder (``hydra.run.dir``, or the job's folder in a multirun).
+
+    A :class:`UserError` when the folder holds another run's results (see :mod:`mestereo.apps.rundir`)."""
     from hydra.core.hydra_config import HydraConfig
 
-    return Path(HydraConfig.get().runtime.output_dir)
+    from mestereo.apps.rundir import check_writable
+
+    folder = Path(HydraConfig.get().runtime.output_dir)
+    check_writable(folder)
+    return folder
 
 
 def open_dataset(cfg: DictConfig) -> Dataset:

@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from mestereo.apps.errors import UserError, user_input
+from mestereo.apps.preflight import check_device, check_image_size
 from mestereo.hdr.times import times_from_evs
 
 
@@ -126,6 +127,7 @@ def check_item(item: Mapping[str, object]) -> None:
     if not isinstance(stereo, torch.Tensor) or stereo.ndim != 5 or stereo.shape[1:3] != (2, 3):
         shape = tuple(stereo.shape) if isinstance(stereo, torch.Tensor) else type(stereo).__name__
         raise UserError(f"scene {name}: expected a stereo stack of shape (N, 2, 3, H, W), got {shape}")
+    check_image_size(*stereo.shape[-2:], name)
     gt = item.get("disparity")
     if isinstance(gt, torch.Tensor) and tuple(gt.shape) != (1, *stereo.shape[-2:]):
         raise UserError(
@@ -137,6 +139,7 @@ def check_item(item: Mapping[str, object]) -> None:
 def build_method(cfg: DictConfig) -> tuple[nn.Module, nn.Module]:
     """The configured pipeline (``cfg.pipeline``: backend + disparity fusion) and image fusion
     (``cfg.image_fusion``), on ``cfg.device``, in evaluation mode."""
+    check_device(cfg.device)
     pipeline = instantiate(cfg.pipeline).to(cfg.device).eval()
     image_fusion = instantiate(cfg.image_fusion).to(cfg.device).eval()
     return pipeline, image_fusion

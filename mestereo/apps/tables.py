@@ -97,7 +97,7 @@ def cell(value: object) -> str:
 
 class CsvLog:
     """A CSV file written row by row: every :meth:`write` is flushed to disk before it returns, so an
-    interrupted run keeps every row written so far. A new log starts an empty file.
+    interrupted run keeps every row written so far. A new log starts an empty file, unless ``append``.
 
     Example:
         >>> import tempfile
@@ -108,12 +108,13 @@ class CsvLog:
         ['scene,disp_epe', 'a,0.5']
     """
 
-    def __init__(self, path: str | Path, columns: Sequence[str]) -> None:
+    def __init__(self, path: str | Path, columns: Sequence[str], append: bool = False) -> None:
         self.path = Path(path)
         self.columns = list(columns)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with self.path.open("w", newline="") as f:
-            csv.writer(f).writerow(self.columns)
+        if not (append and self.path.is_file()):  # append: go on after the rows an earlier run wrote
+            with self.path.open("w", newline="") as f:
+                csv.writer(f).writerow(self.columns)
 
     def write(self, rows: Iterable[Mapping[str, object]]) -> None:
         with self.path.open("a", newline="") as f:

@@ -22,6 +22,7 @@ A Middlebury 2014 ``calib.txt`` holds ``key=value`` lines::
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -101,7 +102,54 @@ def read_calib(path: str | Path, required: tuple[str, ...] = DEPTH_FIELDS) -> di
             problem(path, f"calibration lacks {', '.join(missing)} (needs {', '.join(required)}; "
                           "focal comes from cam0)")
         )
+    check_calib(calib, path)
     return calib
+
+
+def check_calib(calib: Mapping, path: str | Path = "calib") -> None:
+    """A calibration that gives a depth: every value finite, ``baseline`` and ``focal`` positive, and
+    ``doffs`` not so negative that ``d + doffs <= 0`` for every disparity up to ``ndisp``.
+
+    Raises:
+        DataFileError: naming ``path`` and the field.
+
+    Example:
+        >>> check_calib({"baseline": 160.0, "focal": 1000.0, "doffs": 12.5})
+        >>> check_calib({"baseline": -160.0, "focal": 1000.0, "doffs": 12.5}, "calib.txt")
+        Traceback (most recent call last):
+          ...
+        mestereo.data.errors.DataFileError: calib.txt: baseline must be positive, got -160.0
+    """
+    for key, value in calib.items():
+        finite = bool(torch.isfinite(value).all()) if isinstance(value, torch.Tensor) else (
+            not isinstance(value, int | float) or math.isfinite(value))
+        if not finite:
+            raise DataFileError(problem(path, f"{key} must be finite, got {value}"))
+    for key in ("baseline", "focal"):
+        if key in calib and not calib[key] > 0:
+            raise DataFileError(problem(path, f"{key} must be positive, got {calib[key]}"))
+    if "doffs" in calib and calib.get("ndisp") and calib["doffs"] + calib["ndisp"] <= 0:
+        raise DataFileError(problem(path, f"doffs={calib['doffs']} makes d + doffs <= 0 for every disparity "
+                                          f"up to ndisp={calib['ndisp']}: no depth would be positive"))
+
+
+def check_depth_range(disparity: torch.Tensor, calib: Mapping, where: str = "calib") -> None:
+    """Some pixel of ``disparity`` must give a positive depth: ``d + doffs > 0`` somewhere.
+
+    Raises:
+        ValueError: naming ``where`` and ``doffs``.
+
+    Example:
+        >>> check_depth_range(torch.tensor([[[3.0, 9.0]]]), {"doffs": -5.0})
+        >>> check_depth_range(torch.tensor([[[3.0, 9.0]]]), {"doffs": -50.0})
+        Traceback (most recent call last):
+          ...
+        ValueError: calib: doffs=-50.0 makes d + doffs <= 0 at every pixel (disparities up to 9 px): no positive depth
+    """
+    known = disparity[torch.isfinite(disparity)]
+    if known.numel() and not bool((known + float(calib["doffs"]) > 0).any()):
+        raise ValueError(problem(where, f"doffs={calib['doffs']} makes d + doffs <= 0 at every pixel "
+                                        f"(disparities up to {float(known.max()):.3g} px): no positive depth"))
 
 
 def scale_calib(calib: Mapping, factor: float) -> dict:
@@ -134,3 +182,32 @@ def scale_calib(calib: Mapping, factor: float) -> dict:
             value = int(math.floor(value * factor + 1e-9))
         out[key] = value
     return out
+
+
+def fit_calib(calib: Mapping, size: tuple[int, int], path: str | Path = "calib") -> dict:
+    """The calibration of images of ``size`` ``(H, W)``: ``calib`` itself when it names no ``width`` and
+    ``height`` or the same ones; scaled with :func:`scale_calib` (focal, principal points, ``doffs``)
+    when the images are the calibrated ones resized by one factor, with a one-line note in the log.
+
+    Raises:
+        DataFileError: the sizes differ in their aspect ratio (cropped images): no scaling fits.
+
+    Example:
+        >>> c = {"focal": 1000.0, "doffs": 20.0, "baseline": 160.0, "width": 640, "height": 480}
+        >>> fit_calib(c, (240, 320))
+        {'focal': 500.0, 'doffs': 10.0, 'baseline': 160.0, 'width': 320, 'height': 240}
+    """
+    if not calib or "width" not in calib or "height" not in calib:
+        return dict(calib)
+    height, width = (int(s) for s in size)
+    if (calib["width"], calib["height"]) == (width, height):
+        return dict(calib)
+    factor = width / calib["width"]
+    if abs(calib["height"] * factor - height) > 1.0:  # more than rounding: another crop, not a resize
+        raise DataFileError(problem(path, f"calibrated for {calib['width']}x{calib['height']} images, but the "
+                                          f"images are {width}x{height}, another aspect ratio: give the "
+                                          "calibration of these images"))
+    logging.getLogger(__name__).warning(
+        "%s: calibrated for %dx%d images, scaled by %.4g to the %dx%d images (focal, cx, cy, doffs)",
+        path, calib["width"], calib["height"], factor, width, height)
+    return {**scale_calib(calib, factor), "width": width, "height": height}

@@ -31,7 +31,7 @@ from pathlib import Path
 import torch
 from torch.utils.data import Dataset
 
-from mestereo.data.calib import DEPTH_FIELDS, read_calib
+from mestereo.data.calib import DEPTH_FIELDS, check_calib, fit_calib, read_calib
 from mestereo.data.errors import DataFileError, MissingDataError, problem
 from mestereo.data.images import IMAGE_EXTENSIONS, check_same_size, read_image
 from mestereo.hdr.times import capture_times
@@ -52,6 +52,7 @@ def _calibration(calib: str | Path | Mapping | None) -> dict:
         missing = [k for k in DEPTH_FIELDS if k not in calib]
         if missing:
             raise ValueError(f"calib lacks {', '.join(missing)} (needs {', '.join(DEPTH_FIELDS)})")
+        check_calib(calib)
         return dict(calib)
     return read_calib(calib)
 
@@ -105,6 +106,10 @@ class StereoFolder(Dataset):
             raise DataFileError(problem(where, f"{len(left)} left images but {len(right)} right images"))
 
     def _explicit(self, left, right, calib) -> dict:
+        for name, files in (("left", left), ("right", right)):
+            if isinstance(files, str | Path):  # a string is a sequence too: it would be read letter by letter
+                raise ValueError(f"{name} must be a list of image files, got the single path {str(files)!r} "
+                                 f"(write {name}=[{files}] for one exposure)")
         if left is None or right is None or len(left) == 0 or len(right) == 0:
             raise ValueError("StereoFolder needs both left and right image lists, each non-empty")
         left, right = [Path(p) for p in left], [Path(p) for p in right]
@@ -114,7 +119,8 @@ class StereoFolder(Dataset):
                 raise MissingDataError(problem(path, "missing image file"))
         names = {p.parent.name for p in left}
         name = names.pop() if len(names) == 1 else left[0].stem
-        return {"left": left, "right": right, "calib": _calibration(calib), "name": name}
+        return {"left": left, "right": right, "calib": _calibration(calib), "name": name,
+                "calib_file": calib if isinstance(calib, str | Path) else "calib"}
 
     def _scan(self, root: Path, calib) -> list[dict]:
         if not root.is_dir():
@@ -138,7 +144,9 @@ class StereoFolder(Dataset):
                 scene_calib = _calibration(folder / "calib.txt")
             else:
                 scene_calib = _calibration(calib)
-            scenes.append({"left": left, "right": right, "calib": scene_calib, "name": folder.name})
+            scenes.append({"left": left, "right": right, "calib": scene_calib, "name": folder.name,
+                           "calib_file": folder / "calib.txt" if calib is None else
+                           (calib if isinstance(calib, str | Path) else "calib")})
         return scenes
 
     def __len__(self) -> int:
@@ -151,7 +159,7 @@ class StereoFolder(Dataset):
         check_same_size(images, paths)
         item = {
             "stereo": torch.stack(images).unflatten(0, (len(scene["left"]), 2)),
-            "calib": dict(scene["calib"]),
+            "calib": fit_calib(scene["calib"], images[0].shape[-2:], scene["calib_file"]),
             "name": scene["name"],
         }
         times = capture_times(scene["left"])

@@ -93,6 +93,9 @@ def read_disparity_png(path: str | Path, factor: float) -> torch.Tensor:
         array = array[..., 0]
     if not np.issubdtype(array.dtype, np.integer):
         raise DataFileError(problem(path, f"a disparity PNG must hold integers, got {array.dtype}"))
+    if array.dtype != np.uint8:  # another format (e.g. 16-bit KITTI-style): read as 8-bit it is off by 256x
+        raise DataFileError(problem(path, f"a Middlebury 2005/2006 disparity PNG is 8-bit (factor x disparity), "
+                                          f"this one holds {array.dtype} values"))
     disparity = array.astype(np.float32) / float(factor)
     disparity[array == 0] = np.nan
     return torch.from_numpy(disparity)[None]

@@ -22,7 +22,7 @@ from mestereo._checks import check_float, check_tensor
 from mestereo.data.exposure import DEFAULT_FULL_WELL as FULL_WELL  # the simulation's sensor
 from mestereo.data.exposure import DEFAULT_READ_NOISE as READ_NOISE
 from mestereo.fusion.measures import grey
-from mestereo.fusion.parameters import PositiveScalar
+from mestereo.fusion.parameters import PositiveScalar, check_real
 
 # an 8-bit file adds uniform rounding noise of one level: 1 / (255 sqrt 12)
 QUANTISATION_STD = 1.0 / (255.0 * 12.0**0.5)
@@ -194,9 +194,9 @@ class LeftRightConsistency(nn.Module):
 
     def __init__(self, tau: float = 1.0, learnable: bool = False) -> None:
         super().__init__()
-        if not tau > 0:
+        if not check_real(tau, "tau") > 0:
             raise ValueError(f"tau must be positive, got {tau!r}")
-        self.tau = PositiveScalar(tau, learnable)
+        self.tau = PositiveScalar(tau, learnable, "tau")
 
     def forward(self, disparity: torch.Tensor, disparity_right: torch.Tensor) -> torch.Tensor:
         return lr_consistency(disparity, disparity_right, self.tau().to(disparity.dtype))

@@ -9,7 +9,7 @@ from mestereo._checks import check_float, check_range, check_same_sizes, check_s
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
 from mestereo.fusion.holes import fill_across_exposures, push_pull_fill
 from mestereo.fusion.measures import _check_kernel, contrast_weight, well_exposedness
-from mestereo.fusion.parameters import PositiveScalar
+from mestereo.fusion.parameters import PositiveScalar, check_real
 from mestereo.fusion.pyramid import pyramid_blend
 from mestereo.fusion.weights import combine_weights, weighted_median
 
@@ -37,9 +37,12 @@ def _check_inputs(
 def _all_valid(disparities: torch.Tensor) -> bool:
     """Whether no disparity is NaN: an eager-mode shortcut (one reduction); traced graphs take the general path.
 
-    A non-finite value makes the sum non-finite, so a finite sum proves every value finite.
+    A non-finite value makes the sum non-finite, so a finite sum proves every value finite. Meta tensors
+    have no values: the general path.
     """
-    return not torch.compiler.is_compiling() and bool(torch.isfinite(disparities.sum()))
+    if torch.compiler.is_compiling() or disparities.is_meta:
+        return False
+    return bool(torch.isfinite(disparities.sum()))
 
 
 class DisparityFusion(nn.Module):
@@ -53,7 +56,8 @@ class DisparityFusion(nn.Module):
     NaN marks an invalid disparity: it gets weight 0 and is filled (from the exposures valid at
     that pixel, else from its surroundings) before any filtering, so it never reaches a valid pixel;
     the output is NaN only where every exposure is invalid (unless ``fill``), and clamped at 0 where
-    the pyramid blend overshoots. N = 1 returns its map unchanged.
+    the pyramid blend overshoots. Disparities are >= 0: negative inputs fuse to 0 with either
+    ``method`` (the same clamp). N = 1 returns its map unchanged.
 
     Beyond the paper, three confidence measures (off by default, see :mod:`mestereo.fusion.confidence`)
     join the product with their own exponents: left–right ``consistency`` (needs the right-view
@@ -106,23 +110,23 @@ class DisparityFusion(nn.Module):
         check_response(response)
         if method not in ("pyramid", "median"):
             raise ValueError(f"method must be 'pyramid' or 'median', got {method!r}")
-        if not tau > 0:
+        if not check_real(tau, "tau") > 0:
             raise ValueError(f"tau must be positive, got {tau!r}")
         if isinstance(window, bool) or not isinstance(window, int) or window < 1 or window % 2 == 0:
             raise ValueError(f"window must be a positive odd integer, got {window!r}")
         _check_kernel(median_kernel)
-        if not sigma > 0:
+        if not check_real(sigma, "sigma") > 0:
             raise ValueError(f"sigma must be positive, got {sigma!r}")
         if levels is not None and (isinstance(levels, bool) or not isinstance(levels, int) or levels < 1):
             raise ValueError(f"levels must be a positive integer or None, got {levels!r}")
-        self.contrast = PositiveScalar(contrast, learnable)
-        self.exposure = PositiveScalar(exposure, learnable)
+        self.contrast = PositiveScalar(contrast, learnable, "contrast")
+        self.exposure = PositiveScalar(exposure, learnable, "exposure")
         # a width is learnable only while its measure is on: an unused parameter would get no gradient
-        self.sigma = PositiveScalar(sigma, learnable and exposure != 0)
-        self.consistency = PositiveScalar(consistency, learnable)
-        self.snr = PositiveScalar(snr, learnable)
-        self.confidence = PositiveScalar(confidence, learnable)
-        self.tau = PositiveScalar(tau, learnable and consistency != 0)
+        self.sigma = PositiveScalar(sigma, learnable and exposure != 0, "sigma")
+        self.consistency = PositiveScalar(consistency, learnable, "consistency")
+        self.snr = PositiveScalar(snr, learnable, "snr")
+        self.confidence = PositiveScalar(confidence, learnable, "confidence")
+        self.tau = PositiveScalar(tau, learnable and consistency != 0, "tau")
         self.levels = levels
         self.median_kernel = median_kernel
         self.window = window
@@ -179,7 +183,8 @@ class DisparityFusion(nn.Module):
         if disparities.shape[1] == 1:
             return self._single(disparities)
         if self.method == "median":
-            fused = weighted_median(disparities, weights)
+            # as the pyramid blend: disparities are >= 0, a negative input fuses to 0
+            fused = weighted_median(disparities, weights).clamp_min(0)
             return push_pull_fill(fused, fused.isfinite()) if self.fill else fused
         # the Laplacian blend can overshoot below 0 next to strong edges: disparities stay >= 0
         if _all_valid(disparities):

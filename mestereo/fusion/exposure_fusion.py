@@ -7,7 +7,7 @@ from torch import nn
 
 from mestereo._checks import check_float, check_range, check_shape, check_tensor
 from mestereo.fusion.measures import grey, laplacian4, saturation, well_exposedness
-from mestereo.fusion.parameters import PositiveScalar
+from mestereo.fusion.parameters import PositiveScalar, check_real
 from mestereo.fusion.pyramid import pyramid_blend
 from mestereo.fusion.weights import combine_weights
 
@@ -103,12 +103,12 @@ class ExposureFusion(nn.Module):
         learnable: bool = False,
     ) -> None:
         super().__init__()
-        if not sigma > 0:
+        if not check_real(sigma, "sigma") > 0:
             raise ValueError(f"sigma must be positive, got {sigma!r}")
-        self.contrast = PositiveScalar(contrast, learnable)
-        self.saturation = PositiveScalar(saturation, learnable)
-        self.exposure = PositiveScalar(exposure, learnable)
-        self.sigma = PositiveScalar(sigma, learnable)
+        self.contrast = PositiveScalar(contrast, learnable, "contrast")
+        self.saturation = PositiveScalar(saturation, learnable, "saturation")
+        self.exposure = PositiveScalar(exposure, learnable, "exposure")
+        self.sigma = PositiveScalar(sigma, learnable, "sigma")
         self.levels = levels
 
     def _exponent(self, p: PositiveScalar, dtype: torch.dtype) -> float | torch.Tensor:

@@ -61,6 +61,6 @@ def fill_across_exposures(disparities: torch.Tensor, valid: torch.Tensor, weight
     count = valid.sum(1, keepdim=True).to(d.dtype)
     plain = d.sum(1, keepdim=True) / count.clamp_min(1)
     mean = torch.where(total > 0, mean, plain)
-    if torch.compiler.is_compiling() or not bool(any_valid.all()):
+    if torch.compiler.is_compiling() or any_valid.is_meta or not bool(any_valid.all()):
         mean = push_pull_fill(mean[:, 0], any_valid[:, 0]).unsqueeze(1)
     return torch.where(valid, disparities, mean.expand_as(disparities))

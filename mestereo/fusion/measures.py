@@ -11,7 +11,7 @@ from kornia.filters import median_blur
 from torch import nn
 
 from mestereo._checks import check_float, check_tensor
-from mestereo.fusion.parameters import PositiveScalar
+from mestereo.fusion.parameters import PositiveScalar, check_real
 from mestereo.fusion.pyramid import _pad_reflect101
 
 
@@ -200,10 +200,10 @@ class WellExposedness(nn.Module):
         super().__init__()
         if mode not in ("grey", "channels"):
             raise ValueError(f"mode must be 'grey' or 'channels', got {mode!r}")
-        if not sigma > 0:
+        if not check_real(sigma, "sigma") > 0:
             raise ValueError(f"sigma must be positive, got {sigma!r}")
         self.mode = mode
-        self.sigma = PositiveScalar(sigma, learnable)
+        self.sigma = PositiveScalar(sigma, learnable, "sigma")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return well_exposedness(x, self.sigma().to(x.dtype), self.mode)

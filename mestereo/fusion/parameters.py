@@ -3,9 +3,29 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 import torch
 from torch import nn
+
+
+def check_real(value: object, name: str) -> float:
+    """``value`` as a float, or a ``TypeError`` naming ``name`` when it is not a real number (a string
+    from the command line, ``None``, a bool).
+
+    Example:
+        >>> check_real(0.2, "sigma")
+        0.2
+        >>> check_real("abc", "sigma")
+        Traceback (most recent call last):
+          ...
+        TypeError: sigma must be a real number, got str 'abc'
+    """
+    if isinstance(value, torch.Tensor) and value.numel() == 1:
+        return float(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    return float(value)
 
 
 class PositiveScalar(nn.Module):
@@ -21,11 +41,11 @@ class PositiveScalar(nn.Module):
         (0.5, False)
     """
 
-    def __init__(self, value: float, learnable: bool = False) -> None:
+    def __init__(self, value: float, learnable: bool = False, name: str = "value") -> None:
         super().__init__()
-        value = float(value)
+        value = check_real(value, name)
         if not math.isfinite(value) or value < 0:
-            raise ValueError(f"value must be finite and >= 0, got {value!r}")
+            raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
         self.is_off = value == 0.0
         self.learnable = bool(learnable) and not self.is_off
         raw = torch.tensor(0.0 if self.is_off else math.log(value))

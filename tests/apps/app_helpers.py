@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +40,43 @@ def run_app(*args: str) -> Run:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = cli.main(list(args))
     return Run(code, out.getvalue(), err.getvalue())
+
+
+def command_environment() -> dict[str, str]:
+    """The environment of a child ``mestereo``: one thread, no inherited distributed settings."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONHASHSEED": "0"}
+    env.pop("WORLD_SIZE", None)
+    return env
+
+
+def start_command(*args: str, cwd: str | Path | None = None) -> subprocess.Popen:
+    """``mestereo <args>`` started as a child process (to signal it, or to run two at once)."""
+    command = [sys.executable, "-m", "mestereo.apps.cli", *args]
+    return subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=command_environment())
+
+
+def run_command(*args: str, cwd: str | Path | None = None, timeout: float = 300) -> Run:
+    """``mestereo <args>`` as a child process, to its end: its exit status, stdout and stderr."""
+    return finish(start_command(*args, cwd=cwd), timeout)
+
+
+def finish(process: subprocess.Popen, timeout: float = 300) -> Run:
+    """Wait for a :func:`start_command` process: its exit status, stdout and stderr."""
+    out, err = process.communicate(timeout=timeout)
+    return Run(process.returncode, out, err)
+
+
+def assert_user_error(run: Run, *words: object) -> str:
+    """The rule for bad input: exit status 2 and exactly one line on stderr (``mestereo <app>: error:
+    ...``, no traceback) that holds every one of ``words``. Returns that line."""
+    assert run.code == 2, (run.code, run.out[-2000:], run.err[-4000:])
+    assert "Traceback" not in run.err, run.err
+    lines = [line for line in run.err_lines if " error: " in line]
+    assert len(lines) == 1 and lines[0].startswith("mestereo"), run.err
+    for word in words:
+        assert str(word) in lines[0], (word, lines[0])
+    return lines[0]
 
 
 def tiny_motorcycle() -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -6,17 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from app_helpers import run_app, write_exposure_folder
+from app_helpers import assert_user_error, run_app, write_exposure_folder
 from skimage import io as skio
 
 
 def one_line(run, *words):
-    assert run.code == 2, (run.out, run.err)
-    assert "Traceback" not in run.err
+    line = assert_user_error(run, *words)
     assert len(run.err_lines) == 1, run.err
-    for word in words:
-        assert str(word) in run.err_lines[0], run.err_lines[0]
-    return run.err_lines[0]
+    return line
 
 
 @pytest.fixture
@@ -32,51 +29,52 @@ def scene(exposures, tmp_path):
 
 
 def test_missing_folder(tmp_path):
-    line = one_line(run_app("infer", f"data.root={tmp_path / 'nowhere'}", f"hydra.run.dir={tmp_path}"),
+    line = one_line(run_app("infer", f"data.root={tmp_path / 'nowhere'}", f"hydra.run.dir={tmp_path / 'out'}"),
                     tmp_path / "nowhere", "missing folder")
     assert line.startswith("mestereo infer: error: ")
 
 
 def test_no_folder_given(tmp_path):
-    one_line(run_app("infer", f"hydra.run.dir={tmp_path}"), "data.root=<folder>")
+    one_line(run_app("infer", f"hydra.run.dir={tmp_path / 'out'}"), "data.root=<folder>")
 
 
 def test_empty_folder(tmp_path):
     (tmp_path / "empty" / "left").mkdir(parents=True)
     (tmp_path / "empty" / "right").mkdir()
-    one_line(run_app("infer", f"data.root={tmp_path / 'empty'}", f"hydra.run.dir={tmp_path}"),
+    one_line(run_app("infer", f"data.root={tmp_path / 'empty'}", f"hydra.run.dir={tmp_path / 'out'}"),
              tmp_path / "empty" / "left", "empty folder")
 
 
 def test_unreadable_image(scene, tmp_path):
     broken = sorted((scene / "right").iterdir())[1]
     broken.write_bytes(b"\x89PNG\r\n\x1a\n not really")
-    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path}"), broken, "unreadable image")
+    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path / 'out'}"), broken, "unreadable image")
 
 
 def test_sizes_that_differ(scene, tmp_path):
     odd = sorted((scene / "left").iterdir())[2]
     skio.imsave(odd, np.zeros((40, 60, 3), np.uint8), check_contrast=False)
-    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path}"), odd, "differs")
+    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path / 'out'}"), odd, "differs")
 
 
 def test_calib_without_the_needed_fields(scene, tmp_path):
     calib = scene / "calib.txt"
     lines = calib.read_text().splitlines()
     calib.write_text("\n".join(line for line in lines if not line.startswith("baseline")))
-    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path}"), calib, "baseline")
+    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path / 'out'}"), calib, "baseline")
 
 
 def test_unequal_numbers_of_left_and_right_images(scene, tmp_path):
     sorted((scene / "right").iterdir())[0].unlink()
-    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path}"), "3 left images but 2 right")
+    one_line(run_app("infer", f"data.root={scene}", f"hydra.run.dir={tmp_path / 'out'}"), "3 left images but 2 right")
 
 
-def test_evaluate_needs_ground_truth(tmp_path):
+def test_evaluate_without_reference_needs_ground_truth(tmp_path):
+    # without ground truth a scene is scored by agreement with the reference; with none, nothing can score it
     scene = write_exposure_folder(tmp_path / "plain", evs=(0.0,), calib=False)
-    run = run_app("evaluate", "data=folder", f"data.root={scene}", f"hydra.run.dir={tmp_path / 'out'}")
-    assert run.code == 2 and "Traceback" not in run.err
-    assert "no ground-truth disparity" in run.err_lines[-1]
+    run = run_app("evaluate", "data=folder", f"data.root={scene}", "evaluate.reference=null",
+                  f"hydra.run.dir={tmp_path / 'out'}")
+    assert_user_error(run, "no ground-truth disparity")
 
 
 @pytest.mark.parametrize(
@@ -91,7 +89,7 @@ def test_evaluate_needs_ground_truth(tmp_path):
     ],
 )
 def test_bad_overrides(args, words, tmp_path):
-    one_line(run_app(*args, f"hydra.run.dir={tmp_path}"), *words)
+    one_line(run_app(*args, f"hydra.run.dir={tmp_path / 'out'}"), *words)
 
 
 def test_collect_from_a_folder_without_jobs(tmp_path):

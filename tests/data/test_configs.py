@@ -20,12 +20,12 @@ from mestereo.data import (
 
 def test_every_data_config_has_a_name_and_a_dataset():
     names = sorted(p.stem for p in (config_dir() / "data").glob("*.yaml"))
-    assert names == ["folder", "middlebury2005", "middlebury2006", "middlebury2014", "procedural", "sample",
-                     "sceneflow"]
+    assert names == ["folder", "middlebury2005", "middlebury2006", "middlebury2014", "oakd", "procedural",
+                     "procedural_hard", "sample", "sceneflow"]
     for name in names:
         cfg = compose([f"data={name}"])
         assert cfg.data.name == name and "_target_" in cfg.data.dataset
-        if name not in ("sample", "procedural"):
+        if name not in ("sample", "procedural", "procedural_hard"):  # the generated data need no folder
             assert OmegaConf.is_missing(cfg.data, "root")
 
 
