@@ -26,9 +26,9 @@ data:
 train:
   max_steps: 2400
   batch_size: 6
-  lr: 4.0e-4
+  lr: 1.0e-3
   weight_decay: 1.0e-5
-  warmup_steps: 200
+  warmup_steps: 50
   min_lr: 0.05
   threads: 1
   num_workers: 1
