@@ -22,6 +22,15 @@ pipeline:
   backend: ${backend}
   fusion: ${fusion}
 
+# Test-time adaptation (off by default): before a stack is matched, a copy of a learned backend takes `steps`
+# self-supervised Adam steps on it (photometric reconstruction + L1 towards SGBM's consistent pixels).
+adapt:
+  enabled: false
+  steps: 10
+  lr: 1.0e-4
+  photometric: 1.0   # weight of 0.85 (1 - SSIM) / 2 + 0.15 L1 of the left image from the warped right one
+  proxy: 1.0         # weight of the L1 towards SGBM's left-right-checked disparity
+
 # Mertens fusion of the left images (the HDR image that goes with the fused depth).
 image_fusion:
   _target_: mestereo.fusion.exposure_fusion.ExposureFusion

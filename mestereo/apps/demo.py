@@ -55,7 +55,7 @@ def run(cfg: DictConfig) -> list[dict[str, object]]:
         item = dataset[cfg.demo.scene]
     pipeline, image_fusion = build_method(cfg)
     hdr = hdr_config(cfg)
-    result = with_radiance(run_scene(pipeline, image_fusion, item, cfg.device), hdr)
+    result = with_radiance(run_scene(pipeline, image_fusion, item, cfg.device, cfg.get("adapt")), hdr)
     rows = scene_rows(result, with_oracle=False, with_depth=False)
 
     out = output_dir()

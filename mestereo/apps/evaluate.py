@@ -201,7 +201,7 @@ def evaluate_scene(
         tqdm.write(f"warning: scene {index + 1} ({item.get('name', '?')}) skipped: its ground truth has no "
                    "valid pixel (all unknown or <= 0)", file=sys.stderr)
         return [], []
-    result = run_scene(methods.pipeline, methods.image_fusion, item, cfg.device)
+    result = run_scene(methods.pipeline, methods.image_fusion, item, cfg.device, cfg.get("adapt"))
     folder = out / "scenes" / scene_folder(index, result.name)
     if has_ground_truth(result) or reference is None:  # no reference: scene_rows names the missing ground truth
         sgbm = run_reference(reference, item, cfg.device)["fused"] if methods.compare else None

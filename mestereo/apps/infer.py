@@ -95,7 +95,7 @@ def run(cfg: DictConfig) -> Path:
         with user_input(f"scene {i + 1}"):
             item = scenes[i]
         fitted = fit_to_memory(pipeline, item, cfg.infer, choice("backend"))
-        result = with_radiance(run_scene(fitted, image_fusion, item, cfg.device), hdr)
+        result = with_radiance(run_scene(fitted, image_fusion, item, cfg.device, cfg.get("adapt")), hdr)
         write_outputs(out if count == 1 else out / scene_folder(i, result.name), result,
                       ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"))
     print(f"wrote {out}")

@@ -197,15 +197,32 @@ def run_reference(
     return {"fused": out["disparity"][0].cpu(), "left": out["disparities"][0].cpu(), "right": right[0].cpu()}
 
 
+def adapted(pipeline: nn.Module, stack: torch.Tensor, adapt: Mapping | None) -> nn.Module:
+    """``pipeline`` with its backend fine-tuned on ``stack`` when ``adapt.enabled`` (the root config's ``adapt:``,
+    :func:`mestereo.training.adapt.adapt_backend`); the pipeline itself when it is off."""
+    if not adapt or not adapt.get("enabled"):
+        return pipeline
+    from mestereo.pipeline import StereoFusionPipeline
+    from mestereo.training.adapt import adapt_backend
+
+    options = {k: adapt[k] for k in ("steps", "lr", "photometric", "proxy") if k in adapt}
+    with user_input("adapt"):
+        backend = adapt_backend(pipeline.backend, stack, **options)
+    return StereoFusionPipeline(backend, pipeline.fusion).eval()
+
+
 def run_scene(
     pipeline: nn.Module,
     image_fusion: nn.Module,
     item: Mapping[str, object],
     device: str | torch.device = "cpu",
+    adapt: Mapping | None = None,
 ) -> SceneResult:
-    """Run ``pipeline`` (a :class:`~mestereo.StereoFusionPipeline`) and the image fusion on one item."""
+    """Run ``pipeline`` (a :class:`~mestereo.StereoFusionPipeline`) and the image fusion on one item, the
+    backend first adapted to the item's stack when ``adapt`` says so (see :func:`adapted`)."""
     check_item(item)
     stack = item["stereo"][None].to(device)
+    pipeline = adapted(pipeline, stack, adapt)
     with torch.inference_mode():
         out = pipeline(stack, return_intermediates=True)
         fused_image = image_fusion(stack[:, :, 0])

@@ -71,3 +71,18 @@ def test_bad_arguments():
         adapt_backend(nn.Identity(), _stack(), steps=1, proxy=0.0)
     with pytest.raises(ValueError, match="stack must have shape"):
         adapt_backend(Shift(), torch.rand(1, 2, 3, 8, 8), steps=1)
+
+
+def test_the_apps_adapt_the_backend_only_when_asked():
+    from mestereo import DisparityFusion
+    from mestereo.apps.scene import adapted, run_scene
+    from mestereo.pipeline import StereoFusionPipeline
+
+    pipeline = StereoFusionPipeline(Shift(1.0), DisparityFusion()).eval()
+    stack = _stack()[0]
+    assert adapted(pipeline, stack[None], {"enabled": False}) is pipeline
+    item = {"stereo": stack, "name": "sines"}
+    options = {"enabled": True, "steps": 100, "lr": 0.05, "proxy": 0.0}
+    result = run_scene(pipeline, torch.nn.Identity(), item, adapt=options)
+    assert float(result.fused[0, 8, 24]) == pytest.approx(3.0, abs=0.1)
+    assert pipeline.backend.d.item() == 1.0
