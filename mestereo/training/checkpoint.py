@@ -3,16 +3,21 @@
 A run folder holds ``checkpoints/step_XXXXXXX.safetensors`` (the model's state dict; its metadata
 records the model and fusion config it was trained with), ``checkpoints/step_XXXXXXX.state.pt``
 (optimizer, scheduler, step, the RNG states of torch / numpy / python, the data order) and
-``checkpoints/latest.json`` naming the newest complete pair. Each file is written to a temporary
-name and moved into place with ``os.replace``, and ``latest.json`` last, so a run killed at any
-moment leaves a consistent latest checkpoint.
+``checkpoints/latest.json`` naming the newest complete pair, with the SHA-256 of every kept
+checkpoint's files. Each file is written to a temporary name and moved into place with
+``os.replace``, and ``latest.json`` last, so a run killed at any moment leaves a consistent latest
+checkpoint. :func:`latest` checks the sums: a damaged newest checkpoint (truncated, emptied, a flipped
+bit) falls back to the previous complete one with a warning, and with none left the error names the
+broken file.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import random
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -29,6 +34,10 @@ LATEST = "latest.json"
 
 class CheckpointMismatch(ValueError):
     """A checkpoint that was made with another configuration than the run that loads it."""
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be read (truncated, empty, damaged, not a checkpoint)."""
 
 
 def atomic_write(path: Path, write) -> None:
@@ -105,13 +114,59 @@ def save(run_dir: str | Path, step: int, model: nn.Module, state: Mapping[str, A
     atomic_write(folder / f"{name}.safetensors", lambda p: save_file(tensors, str(p), metadata=meta))
     full = {**state, "step": step, "rng": rng_state(), "identity": dict(identity)}
     atomic_write(folder / f"{name}.state.pt", lambda p: torch.save(full, p))
-    latest = {"step": step, "weights": f"{name}.safetensors", "state": f"{name}.state.pt"}
-    atomic_write(folder / LATEST, lambda p: p.write_text(json.dumps(latest) + "\n"))
-    for old in sorted(folder.glob("step_*.safetensors"))[:-keep] if keep > 0 else []:
+    kept = sorted(folder.glob("step_*.safetensors"))
+    drop = kept[:-keep] if keep > 0 else []
+    sums = _previous_sums(folder)
+    sums.update({f"{name}.safetensors": sha256(folder / f"{name}.safetensors"),
+                 f"{name}.state.pt": sha256(folder / f"{name}.state.pt")})
+    gone = {p.name for p in drop} | {p.name[: -len(".safetensors")] + ".state.pt" for p in drop}
+    latest = {"step": step, "weights": f"{name}.safetensors", "state": f"{name}.state.pt",
+              "sha256": {k: v for k, v in sorted(sums.items()) if k not in gone and (folder / k).is_file()}}
+    atomic_write(folder / LATEST, lambda p: p.write_text(json.dumps(latest, indent=1) + "\n"))
+    for old in drop:
         stem = old.name[: -len(".safetensors")]
         old.unlink(missing_ok=True)
         (folder / f"{stem}.state.pt").unlink(missing_ok=True)
     return folder / f"{name}.safetensors"
+
+
+def sha256(path: Path) -> str:
+    """The SHA-256 of a file, in hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _previous_sums(folder: Path) -> dict[str, str]:
+    try:
+        return dict(json.loads((folder / LATEST).read_text()).get("sha256", {}))
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
+def _read_pointer(pointer: Path) -> dict:
+    try:
+        info = json.loads(pointer.read_text())
+        int(info["step"]), str(info["weights"]), str(info["state"])
+    except (ValueError, KeyError, TypeError) as error:
+        raise CheckpointError(f"{pointer}: not a checkpoint pointer ({type(error).__name__}: {error}); "
+                              "it should name the newest step_*.safetensors and step_*.state.pt") from None
+    return info
+
+
+def _damage(folder: Path, names: tuple[str, str], sums: Mapping[str, str]) -> str | None:
+    """Why a checkpoint's files cannot be trusted, or ``None`` when they match their recorded sums."""
+    for name in names:
+        path = folder / name
+        if not path.is_file():
+            return f"{path} is missing"
+        if path.stat().st_size == 0:
+            return f"{path} is empty"
+        if name in sums and sha256(path) != sums[name]:
+            return f"{path} does not match its SHA-256 in {LATEST} (truncated or damaged)"
+    return None
 
 
 def latest(run_dir: str | Path) -> tuple[Path, Path, int]:
@@ -124,16 +179,31 @@ def latest(run_dir: str | Path) -> tuple[Path, Path, int]:
     pointer = folder / LATEST
     if not pointer.is_file():
         raise FileNotFoundError(f"{run_dir}: no checkpoint to resume from ({FOLDER}/{LATEST} is missing)")
-    info = json.loads(pointer.read_text())
-    return folder / info["weights"], folder / info["state"], int(info["step"])
+    info = _read_pointer(pointer)
+    sums = info.get("sha256") or {}
+    newest = (str(info["weights"]), str(info["state"]))
+    damage = _damage(folder, newest, sums)
+    if damage is None:
+        return folder / newest[0], folder / newest[1], int(info["step"])
+    # the newest is damaged: the previous complete checkpoint whose sums still match
+    for weights in sorted((n for n in sums if n.endswith(".safetensors") and n != newest[0]), reverse=True):
+        pair = (weights, weights[: -len(".safetensors")] + ".state.pt")
+        if pair[1] in sums and _damage(folder, pair, sums) is None:
+            step = int(weights[len("step_"): -len(".safetensors")])
+            warnings.warn(f"{damage}: resuming from the previous checkpoint, step {step}", stacklevel=2)
+            return folder / pair[0], folder / pair[1], step
+    raise CheckpointError(f"{damage}, and no earlier complete checkpoint is left")
 
 
 def read_identity(weights: str | Path) -> dict:
     """The config identity stored in a checkpoint's safetensors metadata."""
     from safetensors import safe_open
 
-    with safe_open(str(weights), framework="pt") as f:
-        meta = f.metadata() or {}
+    try:
+        with safe_open(str(weights), framework="pt") as f:
+            meta = f.metadata() or {}
+    except Exception as error:  # safetensors' own error type on a truncated or foreign file
+        raise CheckpointError(f"{weights}: not a readable safetensors file ({one_line(error)})") from None
     if "identity" not in meta:
         raise CheckpointMismatch(f"{weights}: not a mestereo training checkpoint (no config in its metadata)")
     return json.loads(meta["identity"])
@@ -155,6 +225,13 @@ def load(weights: str | Path, state_file: str | Path, model: nn.Module, identity
     from mestereo.models.checkpoint import read_state_dict
 
     check_identity(weights, identity)
-    state = torch.load(state_file, map_location="cpu", weights_only=True)
+    try:
+        state = torch.load(state_file, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises several kinds on a broken zip or pickle
+        raise CheckpointError(f"{state_file}: not a readable training state ({one_line(error)})") from None
     load_state_dict_strict(model, read_state_dict(weights), source=str(weights))
     return state
+
+
+def one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())[:200] or type(error).__name__

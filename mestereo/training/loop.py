@@ -18,6 +18,7 @@ import random
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -43,6 +44,7 @@ from mestereo.training.distributed import (
     setup,
     teardown,
 )
+from mestereo.training.guards import StopRequest, apply_lr, check_data, check_settings, stop_on_signals
 
 METRICS = "metrics.csv"
 COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3", "lr",
@@ -153,7 +155,11 @@ def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any]
         return None, None
     folder = Path(str(cfg.train.resume)).expanduser().resolve()
     try:
-        weights, state_file, step = ckpt.latest(folder)
+        with warnings.catch_warnings(record=True) as notes:
+            warnings.simplefilter("always")
+            weights, state_file, step = ckpt.latest(folder)
+        for note in notes:  # a damaged newest checkpoint: one line on the fallback
+            log(f"warning: {note.message}")
         state = ckpt.load(weights, state_file, model, identity_of(cfg))
     except (FileNotFoundError, ValueError) as error:
         raise UserError(f"train.resume={cfg.train.resume}: {error}") from error
@@ -166,13 +172,16 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     summary: ``{"run_dir", "step", "validation": {...}}``."""
     context = setup(cfg.device)
     try:
-        return _train(cfg, Path(run_dir), context)
+        with stop_on_signals() as request:
+            return _train(cfg, Path(run_dir), context, request)
     finally:
         teardown(context)
 
 
-def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
+def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopRequest | None = None) -> dict[str, Any]:
     t = cfg.train
+    check_settings(t)
+    request = request or StopRequest()
     if t.threads:
         torch.set_num_threads(int(t.threads))
     main = context.main
@@ -194,6 +203,10 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         start = int(state["step"])
         ckpt.set_rng_state(state["rng"])
         run_dir = resumed_dir
+        factor = schedule(int(t.max_steps), int(t.warmup_steps), float(t.min_lr))(start)
+        before = apply_lr(optimizer, scheduler, float(t.lr), factor)
+        if before is not None:
+            log(f"train.lr={t.lr} applied from step {start} on (the checkpoint's run had {before:g})")
     run_dir = Path(broadcast_object(str(run_dir), context))
     net = model
     if context.distributed:
@@ -201,8 +214,11 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         # the MiDaS-style clue network has a block that its forward never uses (as in MiDaS itself)
         net = nn.parallel.DistributedDataParallel(model, device_ids=ids, find_unused_parameters=True)
 
-    dataset = AugmentedStereo(instantiate(cfg.data.dataset), OmegaConf.to_container(t.augment, resolve=True),
-                              seed=int(cfg.seed))
+    raw = instantiate(cfg.data.dataset)
+    rng = ckpt.rng_state()  # reading an item must not move the random streams a resumed run restored
+    check_data(t, raw[0], str(cfg.data.get("name", "?")))
+    ckpt.set_rng_state(rng)
+    dataset = AugmentedStereo(raw, OmegaConf.to_container(t.augment, resolve=True), seed=int(cfg.seed))
     steps = max(0, int(t.max_steps) - start)
     batches = StepBatches(len(dataset), int(t.batch_size), context, int(cfg.seed), start=start, steps=steps)
     # its own generator: the loader's seed draw must not move the global RNG, which the model may use in its
@@ -259,6 +275,9 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         elapsed = time.monotonic() - began
         stop = budget is not None and elapsed > budget
         stop = bool(broadcast_object(stop, context)) if budget is not None else False
+        signalled = request.signal is not None
+        signalled = bool(broadcast_object(signalled, context)) if context.distributed else signalled
+        stop = stop or signalled
         if main:
             values = logged.tolist()
             row = dict(zip(["loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3"], values))
@@ -280,9 +299,17 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context) -> dict[str, Any]:
         if t.kill_after is not None and step == int(t.kill_after):
             # tests of exact resume: die like a killed job, with no clean-up at all
             os.kill(os.getpid(), signal.SIGKILL)
+        if signalled:
+            bar.close()
+            if main:
+                metrics.close()
+            log(f"{request.name or 'a signal'}: stopped after step {step}, checkpoint written; continue with "
+                f"mestereo train train.resume={run_dir} (and the same overrides)")
+            raise SystemExit(request.status)
         if stop:
             log(f"stopping at step {step}: train.max_minutes={t.max_minutes} reached")
             break
+    request.release()
     bar.close()
     if main and saved != step:
         ckpt.save(run_dir, step, model, {"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),

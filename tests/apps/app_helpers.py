@@ -67,12 +67,13 @@ def finish(process: subprocess.Popen, timeout: float = 300) -> Run:
     return Run(process.returncode, out, err)
 
 
-def assert_user_error(run: Run, *words: object) -> str:
-    """The rule for bad input: exit status 2 and exactly one line on stderr (``mestereo <app>: error:
-    ...``, no traceback) that holds every one of ``words``. Returns that line."""
+def assert_user_error(run, *words: object) -> str:
+    """The rule for bad input: exit status 2, no traceback, and exactly one error line on stderr
+    (``mestereo <app>: error: ...``) that holds every one of ``words``. ``run``: anything with ``code``,
+    ``out`` and ``err`` (an in-process or a child run). Returns that line."""
     assert run.code == 2, (run.code, run.out[-2000:], run.err[-4000:])
     assert "Traceback" not in run.err, run.err
-    lines = [line for line in run.err_lines if " error: " in line]
+    lines = [line for line in run.err.splitlines() if " error: " in line]
     assert len(lines) == 1 and lines[0].startswith("mestereo"), run.err
     for word in words:
         assert str(word) in lines[0], (word, lines[0])

@@ -4,7 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from app_helpers import run_app
+from app_helpers import assert_user_error, run_app
 
 from mestereo.apps import cli
 
@@ -32,7 +32,7 @@ def test_no_app_prints_usage_and_fails():
 @pytest.mark.parametrize("args", [["trian"], ["--bogus"]])
 def test_unknown_app_is_one_line(args):
     run = run_app(*args)
-    assert run.code == 2
+    assert_user_error(run, f"unknown app {args[0]!r} (choose from {', '.join(cli.APPS)})")
     assert run.err_lines == [f"mestereo: error: unknown app {args[0]!r} (choose from {', '.join(cli.APPS)})"]
 
 

@@ -3,7 +3,7 @@ import shutil
 
 import numpy as np
 import pytest
-from app_helpers import run_app, write_middlebury_scene
+from app_helpers import assert_user_error, run_app, write_middlebury_scene
 from skimage import io as skio
 
 from mestereo.apps.tables import SCENE_COLUMNS, SUMMARY_COLUMNS, read_csv
@@ -120,8 +120,7 @@ def test_finished_scenes_stay_on_disk_when_a_later_scene_fails(middlebury, tmp_p
     (gamma / "disp0.pfm").write_bytes(pfm[: len(pfm) // 2])  # truncated
     run = run_app("evaluate", "data=middlebury2014", f"data.root={root}", "evaluate.pictures=false",
                   f"hydra.run.dir={tmp_path / 'out'}")
-    assert run.code == 2
-    error = run.err_lines[-1]
+    error = assert_user_error(run, "scene 3: ")
     assert error.startswith("mestereo evaluate: error: scene 3: ") and str(gamma / "disp0.pfm") in error
     assert "Traceback" not in run.err
     rows = read_csv(tmp_path / "out" / "scenes.csv")

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from app_helpers import run_app, tiny_motorcycle
+from app_helpers import assert_user_error, run_app, tiny_motorcycle
 from skimage import io as skio
 
 from mestereo.apps.tables import AGREEMENT_COLUMNS, read_csv
@@ -88,11 +88,11 @@ def test_another_backend_measures_below_one(oakd, tmp_path):
 def test_no_reference_no_score(oakd, tmp_path):
     run = run_app("evaluate", "data=oakd", f"data.root={oakd}", "backend=sgbm", "evaluate.reference=null",
                   f"hydra.run.dir={tmp_path}")
-    assert run.code == 2 and "no ground-truth disparity" in run.err_lines[-1]
+    assert_user_error(run, "no ground-truth disparity")
     missing = run_app("evaluate", "data=oakd", f"hydra.run.dir={tmp_path}")
-    assert missing.code == 2 and "data=oakd needs data.root" in missing.err_lines[-1]
+    assert_user_error(missing, "data=oakd needs data.root")
     other = run_app("evaluate", "data=oakd", f"data.root={oakd}", "evaluate.reference=bm", f"hydra.run.dir={tmp_path}")
-    assert other.code == 2 and "evaluate.reference=bm" in other.err_lines[-1]
+    assert_user_error(other, "evaluate.reference=bm")
 
 
 def test_left_image_is_the_pair_itself(agreed, oakd):

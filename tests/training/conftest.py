@@ -9,6 +9,7 @@ import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1] / "apps"))  # app_helpers: the one-line error rule
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from app_helpers import assert_user_error
 from hydra.utils import instantiate
 from train_helpers import TINY, run_train
 
@@ -24,8 +25,7 @@ def test_resume_with_another_model_config_names_every_difference(trained_run, tm
     other = [o for o in TINY if not o.startswith("model.du2cnn.decoder.channels")]
     run = run_train(*other, "model.du2cnn.decoder.channels=24", "train.max_steps=4", f"train.resume={trained_run}",
                     f"hydra.run.dir={tmp_path}")
-    assert run.code == 2
-    assert "another configuration" in run.err
+    assert_user_error(run, "another configuration")
     assert "model.du2cnn.decoder.channels: checkpoint 16 vs this run 24" in run.err
     assert "Traceback" not in run.err
 
@@ -33,8 +33,7 @@ def test_resume_with_another_model_config_names_every_difference(trained_run, tm
 def test_resume_with_another_batch_size_is_refused(trained_run, tmp_path):
     run = run_train(*TINY, "train.batch_size=2", "train.max_steps=4", f"train.resume={trained_run}",
                     f"hydra.run.dir={tmp_path}")
-    assert run.code == 2
-    assert "data_order.batch_size: checkpoint 4 vs this run 2" in run.err
+    assert_user_error(run, "data_order.batch_size: checkpoint 4 vs this run 2")
 
 
 def test_mismatch_leaves_the_model_untouched(trained_run):

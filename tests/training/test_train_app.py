@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+from app_helpers import assert_user_error
 from PIL import Image
 from train_helpers import TINY, run_train
 
@@ -36,11 +37,9 @@ def test_twenty_steps_write_checkpoint_curve_and_learn(tmp_path):
 
 def test_bad_step_count_is_one_line(tmp_path):
     run = run_train(*TINY, "train.max_steps=0", f"hydra.run.dir={tmp_path}")
-    assert run.code == 2
-    assert "train.max_steps=0" in run.err and "Traceback" not in run.err
+    assert_user_error(run, "train.max_steps=0")
 
 
 def test_resume_from_a_folder_without_checkpoint_is_one_line(tmp_path):
     run = run_train(*TINY, "train.max_steps=2", f"train.resume={tmp_path}", f"hydra.run.dir={tmp_path / 'new'}")
-    assert run.code == 2
-    assert "no checkpoint to resume from" in run.err and "Traceback" not in run.err
+    assert_user_error(run, "no checkpoint to resume from")
