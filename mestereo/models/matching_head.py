@@ -24,7 +24,10 @@ class MatchingHead(nn.Module):
     1. Features of both views at 1/2 and 1/4: :class:`~mestereo.models.matching_features.MatchingFeatures`
        (one extractor, or two with ``shared_weights=False``), or with ``features=None`` the ones
        :meth:`forward` is given (e.g. the Du2CNN encoders' own, which costs nothing more).
-    2. A correlation volume at 1/4 over ``ceil(max_disparity / 4)`` candidates, aggregated by a
+    2. A correlation volume at 1/4 over ``ceil(max_disparity / 4)`` candidates, of features normalised
+       per image and channel (zero mean, unit variance: a score of 0 means unrelated, whatever the
+       features' common offset) and scaled by a learned factor that starts at ``sqrt(C)`` (so that a
+       match stands out of the softmax from the first step), aggregated by a
        :class:`~mestereo.models.cost_head.CostVolumeHead` and read out at its strongest mode.
     3. :class:`~mestereo.models.refinement.LocalRefinement` at 1/4 (lookups in the volume around the
        estimate), started from the context features.
@@ -73,7 +76,8 @@ class MatchingHead(nn.Module):
                              "and 1/4 of the features forward() is given), not both or neither")
         count = 0 if features is None else 1 if shared_weights else 2
         self.extractors = nn.ModuleList(MatchingFeatures(**dict(features)) for _ in range(count))
-        half_channels = self.extractors[0].out_channels[0] if count else int(feature_channels[0])
+        half_channels, quarter_channels = self.extractors[0].out_channels if count else map(int, feature_channels)
+        self.log_scale = nn.Parameter(torch.tensor(0.5 * math.log(quarter_channels)))
         self.candidates = math.ceil(max_disparity / 4)
         self.cost = CostVolumeHead(self.candidates, **{"readout": "mode", **dict(cost or {})})
         self.guided = bool(guided)
@@ -106,7 +110,9 @@ class MatchingHead(nn.Module):
         else:
             half_l, quarter_l = self.extractors[0](left)
             half_r, quarter_r = self.extractors[1](right)
-        logits = self.cost.logits(correlation_1d(quarter_l, quarter_r, self.candidates))
+        half_l, half_r, quarter_l, quarter_r = (F.instance_norm(f) for f in (half_l, half_r, quarter_l, quarter_r))
+        volume = correlation_1d(quarter_l, quarter_r, self.candidates) * self.log_scale.exp()
+        logits = self.cost.logits(volume)
         extra_quarter = extra_half = None
         if self.guided:
             if hints is None:
