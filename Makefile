@@ -19,8 +19,11 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 setup: $(STAMP)
 
+# The docstrings' examples run in their own pass: one --doctest-modules run over tests/ too would import
+# the several conftest.py files as doctest modules, whose names clash.
 test: $(STAMP)
 	$(BIN)/python -m pytest -q --benchmark-skip
+	$(BIN)/python -m pytest -q --benchmark-skip --doctest-modules mestereo
 
 demo: $(STAMP)
 	$(BIN)/mestereo demo

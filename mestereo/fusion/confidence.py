@@ -173,8 +173,8 @@ def valid_density(disparity: torch.Tensor, window: int = 7) -> torch.Tensor:
 
     Example:
         >>> d = torch.ones(1, 1, 1, 5); d[..., 0] = float("nan")
-        >>> valid_density(d, 3)[0, 0, 0].tolist()
-        [0.0, 0.6666666865348206, 1.0, 1.0, 1.0]
+        >>> [round(v, 4) for v in valid_density(d, 3)[0, 0, 0].tolist()]
+        [0.0, 0.6667, 1.0, 1.0, 1.0]
     """
     flat, shape = _as_maps(disparity, "disparity")
     if window < 1 or window % 2 == 0:

@@ -19,8 +19,8 @@ def push_pull_fill(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         valid: bool ``(B, C, H, W)``.
 
     Example:
-        >>> x = torch.tensor([[[[1.0, float("nan"), 3.0]]]])
-        >>> push_pull_fill(x, x.isfinite())[0, 0, 0, 1].item()
+        >>> x = torch.tensor([[1.0, float("nan"), 3.0]]).expand(3, 3).reshape(1, 1, 3, 3)
+        >>> push_pull_fill(x, x.isfinite())[0, 0, 1, 1].item()
         2.0
     """
     v = valid.to(x.dtype)

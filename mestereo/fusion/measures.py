@@ -160,7 +160,7 @@ def saturation(x: torch.Tensor) -> torch.Tensor:
     The square root has a zero gradient on grey pixels, where it is not differentiable.
 
     Example:
-        >>> saturation(torch.tensor([1.0, 0.0, 0.0]).view(1, 3, 1, 1)).item() == (2 / 3) ** 0.5
+        >>> abs(saturation(torch.tensor([1.0, 0.0, 0.0]).view(1, 3, 1, 1)).item() - (2 / 3) ** 0.5) < 1e-6
         True
     """
     _check_maps(x, "images", channels=3)

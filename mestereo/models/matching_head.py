@@ -49,7 +49,7 @@ class MatchingHead(nn.Module):
     every candidate through this one.
 
     Example:
-        >>> head = MatchingHead(8, max_disparity=16, features={"channels": (8, 16)})  # its own extractor
+        >>> head = MatchingHead(8, max_disparity=16, features={"channels": (8, 16)}).eval()  # its own extractor
         >>> outs = head(torch.rand(1, 3, 32, 48), torch.rand(1, 3, 32, 48), torch.rand(1, 8, 8, 12))
         >>> len(outs), outs[-1].shape
         (5, torch.Size([1, 1, 32, 48]))
