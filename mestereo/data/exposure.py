@@ -18,13 +18,15 @@ The camera model, applied per pixel and channel:
    ``x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)``, scaled so that 1 maps to 1, then sRGB-encoded);
 6. 8-bit quantisation, round to the nearest of 256 levels with a straight-through gradient.
 
+Steps 3, 5 and 6 are the camera model of :mod:`mestereo.sensor`.
+
 Everything but the rounding is differentiable, and the rounding passes gradients straight through;
 ``quantize=False`` skips it. Draws are seeded: the same seed gives the same stack.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import kornia
 import torch
@@ -32,75 +34,14 @@ from torch import nn
 
 from mestereo._checks import check_float, check_range, check_tensor
 
-DEFAULT_FULL_WELL = 2000.0
-"""Electrons at saturation (a phone-class sensor at a raised ISO: dark regions are visibly noisy)."""
-DEFAULT_READ_NOISE = 3.0
-"""Read noise in electrons rms."""
-RESPONSES = ("srgb", "gamma", "filmic")
-
-Response = str | Callable[[torch.Tensor], torch.Tensor]
-
-
-def _aces(x: torch.Tensor) -> torch.Tensor:
-    return x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14)
-
-
-def camera_response(linear: torch.Tensor, response: Response = "srgb", gamma: float = 2.2) -> torch.Tensor:
-    """Map linear exposure in [0, 1] to recorded values in [0, 1].
-
-    Args:
-        linear: ``(*, 3, H, W)`` clipped linear values.
-        response: ``"srgb"``, ``"gamma"``, ``"filmic"`` (see the module notes) or a callable.
-        gamma: exponent of the ``"gamma"`` response.
-
-    Example:
-        >>> camera_response(torch.full((1, 3, 1, 1), 0.25), "gamma", gamma=2.0).flatten()
-        tensor([0.5000, 0.5000, 0.5000])
-    """
-    if callable(response):
-        return response(linear)
-    if response == "srgb":
-        return kornia.color.linear_rgb_to_rgb(linear)
-    if response == "gamma":
-        if not gamma > 0:
-            raise ValueError(f"gamma must be positive, got {gamma}")
-        tiny = torch.finfo(linear.dtype).tiny
-        return torch.where(linear > 0, linear.clamp_min(tiny) ** (1.0 / gamma), torch.zeros_like(linear))
-    if response == "filmic":
-        one = torch.ones((), dtype=linear.dtype, device=linear.device)
-        return kornia.color.linear_rgb_to_rgb(_aces(linear) / _aces(one))
-    raise ValueError(f"response must be one of {RESPONSES} or a callable, got {response!r}")
-
-
-def noise_std(
-    signal: torch.Tensor, *, full_well: float = DEFAULT_FULL_WELL, read_noise: float = DEFAULT_READ_NOISE
-) -> torch.Tensor:
-    """Standard deviation of the sensor noise at a linear exposed ``signal`` (1.0 = saturation).
-
-    ``sqrt(signal / full_well + (read_noise / full_well) ** 2)``: shot noise (Poisson in electrons)
-    plus read noise, in the same units as ``signal``. Negative signals count as 0. Reuse it for
-    signal-to-noise weights: ``snr = signal / noise_std(signal)``.
-
-    Example:
-        >>> noise_std(torch.tensor([0.0, 1.0]), full_well=10000.0, read_noise=0.0)
-        tensor([0.0000, 0.0100])
-    """
-    if not full_well > 0 or not read_noise >= 0:
-        raise ValueError(f"full_well must be > 0 and read_noise >= 0, got {full_well} and {read_noise}")
-    variance = signal.clamp_min(0) / full_well + (read_noise / full_well) ** 2
-    tiny = torch.finfo(signal.dtype).tiny
-    return torch.where(variance > 0, variance.clamp_min(tiny).sqrt(), torch.zeros_like(variance))
-
-
-def quantize_8bit(values: torch.Tensor) -> torch.Tensor:
-    """Round [0, 1] values to the 256 levels of an 8-bit file; the gradient passes straight through.
-
-    Example:
-        >>> quantize_8bit(torch.tensor([0.0, 0.5, 1.0])) * 255
-        tensor([  0., 128., 255.])
-    """
-    rounded = torch.round(values * 255.0) / 255.0
-    return values + (rounded - values).detach()
+# The camera model lives in mestereo.sensor (the SNR confidence uses it too); re-exported here.
+from mestereo.sensor import DEFAULT_FULL_WELL as DEFAULT_FULL_WELL
+from mestereo.sensor import DEFAULT_READ_NOISE as DEFAULT_READ_NOISE
+from mestereo.sensor import RESPONSES as RESPONSES
+from mestereo.sensor import Response as Response
+from mestereo.sensor import camera_response as camera_response
+from mestereo.sensor import noise_std as noise_std
+from mestereo.sensor import quantize_8bit as quantize_8bit
 
 
 def _check_evs(evs, like: torch.Tensor) -> torch.Tensor:

@@ -3,8 +3,8 @@
 - :func:`lr_consistency`: agreement of the left-view disparity with the right-view one,
   ``|d_L(x) - d_R(x - d_L(x))|``, turned into ``exp(-err^2 / 2 tau^2)``;
 - :func:`signal_to_noise`: how much of the local texture of the grey image is signal rather than
-  the sensor noise expected at that grey level (the noise model of
-  :func:`mestereo.data.simulate_exposures`), ``max(var - noise^2, 0) / var``;
+  the sensor noise expected at that grey level (the camera model of :mod:`mestereo.sensor`, which
+  :func:`mestereo.data.simulate_exposures` draws from), ``max(var - noise^2, 0) / var``;
 - :func:`valid_density`: the share of matched pixels around each pixel, a matcher confidence for
   backends (such as SGBM) that mark doubtful matches as holes.
 
@@ -14,20 +14,19 @@ Each takes and returns stacks ``(B, N, 1, H, W)`` (or ``(B, 1, H, W)``) and give
 from __future__ import annotations
 
 import torch
-from kornia.color import linear_rgb_to_rgb, rgb_to_linear_rgb
 from kornia.filters import box_blur
 from torch import nn
 
 from mestereo._checks import check_float, check_tensor
-from mestereo.data.exposure import DEFAULT_FULL_WELL as FULL_WELL  # the simulation's sensor
-from mestereo.data.exposure import DEFAULT_READ_NOISE as READ_NOISE
 from mestereo.fusion.measures import grey
 from mestereo.fusion.parameters import PositiveScalar, check_real
 
-# an 8-bit file adds uniform rounding noise of one level: 1 / (255 sqrt 12)
-QUANTISATION_STD = 1.0 / (255.0 * 12.0**0.5)
-# sqrt(0.299^2 + 0.587^2 + 0.114^2): the luma of three channels with independent noise
-_GREY_NOISE_GAIN = (0.299**2 + 0.587**2 + 0.114**2) ** 0.5
+# the simulation's sensor (mestereo.sensor), under the names this module has always given it
+from mestereo.sensor import DEFAULT_FULL_WELL as FULL_WELL
+from mestereo.sensor import DEFAULT_READ_NOISE as READ_NOISE
+from mestereo.sensor import QUANTISATION_STD as QUANTISATION_STD
+from mestereo.sensor import check_invertible_response as check_response
+from mestereo.sensor import recorded_noise_std as expected_noise_std
 
 
 def _as_maps(x: torch.Tensor, name: str) -> tuple[torch.Tensor, tuple[int, ...]]:
@@ -82,51 +81,6 @@ def lr_consistency(
     conf = torch.exp(-err2 / (2 * tau * tau))
     ok = valid_l & inside & (right_ok > 0.999)
     return torch.where(ok, conf, torch.zeros_like(conf)).reshape(shape)
-
-
-# camera responses the noise model can invert
-NOISE_RESPONSES = ("srgb", "gamma")
-
-
-def check_response(response: str) -> None:
-    if response not in NOISE_RESPONSES:
-        raise ValueError(f"response must be one of {NOISE_RESPONSES} for the noise model, got {response!r}")
-
-
-def _response_inverse(g: torch.Tensor, response: str, gamma: float) -> torch.Tensor:
-    if response == "srgb":
-        return rgb_to_linear_rgb(g.expand(*g.shape[:-3], 3, *g.shape[-2:]))[..., :1, :, :]
-    check_response(response)
-    return g.clamp_min(0) ** gamma
-
-
-def _response(s: torch.Tensor, response: str, gamma: float) -> torch.Tensor:
-    if response == "srgb":
-        return linear_rgb_to_rgb(s.expand(*s.shape[:-3], 3, *s.shape[-2:]))[..., :1, :, :]
-    return s.clamp_min(0) ** (1.0 / gamma)
-
-
-def expected_noise_std(
-    g: torch.Tensor,
-    *,
-    full_well: float = FULL_WELL,
-    read_noise: float = READ_NOISE,
-    response: str = "srgb",
-    gamma: float = 2.2,
-) -> torch.Tensor:
-    """Standard deviation of the sensor noise on a recorded grey level ``g`` in [0, 1].
-
-    The recorded value is taken back to linear light, the Poisson–Gaussian noise of
-    :func:`mestereo.data.noise_std` is evaluated there and carried through the camera response
-    by a central difference at the noise scale; the 8-bit rounding adds its own. Dark pixels get
-    far more noise relative to their texture, since the response steepens near black.
-    """
-    s = _response_inverse(g, response, gamma).clamp(0, 1)
-    sigma_s = (s / full_well + (read_noise / full_well) ** 2).sqrt() * _GREY_NOISE_GAIN
-    up = _response((s + sigma_s).clamp(max=1.0), response, gamma)
-    down = _response((s - sigma_s).clamp(min=0.0), response, gamma)
-    sigma_g = (up - down) / 2
-    return (sigma_g**2 + QUANTISATION_STD**2).sqrt()
 
 
 def signal_to_noise(
