@@ -1,6 +1,6 @@
 """Pictures for the apps: colour-mapped disparities, grey weight maps, an overview grid, PNG files.
 
-Only numpy, torch and scikit-image: the colour map is a piecewise-linear rainbow (dark blue -> cyan
+Only numpy, torch, scikit-image and Pillow (no OpenCV): the colour map is a piecewise-linear rainbow (dark blue -> cyan
 -> green -> yellow -> red -> dark red, perceptually ordered like the usual "turbo" maps), NaN shows
 black, so holes stand out.
 """
@@ -113,15 +113,20 @@ def shrink(tile: np.ndarray, width: int) -> np.ndarray:
 
 
 def label(tile: np.ndarray, text: str) -> np.ndarray:
-    """Write ``text`` in the top-left corner of an RGB uint8 tile (white on a dark box)."""
-    import cv2
+    """Write ``text`` in the top-left corner of an RGB uint8 tile (white on a dark box).
 
-    tile = np.ascontiguousarray(tile).copy()
-    scale = max(0.35, tile.shape[1] / 700.0)
-    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    cv2.rectangle(tile, (0, 0), (tw + 6, th + base + 6), (0, 0, 0), thickness=-1)
-    cv2.putText(tile, text, (3, th + 3), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
-    return tile
+    Pillow draws it (scikit-image depends on it), so pictures need no OpenCV.
+    """
+    from PIL import Image, ImageDraw, ImageFont
+
+    picture = Image.fromarray(np.ascontiguousarray(tile, dtype=np.uint8))
+    size = max(9, round(26 * max(0.35, tile.shape[1] / 700.0)))  # the height OpenCV's labels had
+    font = ImageFont.load_default(size=size)
+    draw = ImageDraw.Draw(picture)
+    _, _, right, bottom = draw.textbbox((3, 3), text, font=font)
+    draw.rectangle((0, 0, right + 3, bottom + 3), fill=(0, 0, 0))
+    draw.text((3, 3), text, fill=(255, 255, 255), font=font)
+    return np.asarray(picture).copy()
 
 
 def grid(
