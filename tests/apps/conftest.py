@@ -5,18 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import torch
 from app_helpers import write_exposure_folder, write_middlebury_scene
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """The app tests run on tiny images, where a second intra-op thread costs more than it gives on a
-    busy 2-core machine; restored after each module."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="session")

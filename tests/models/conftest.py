@@ -1,7 +1,6 @@
 """Small network configurations shared by the model tests (CPU-cheap, the same code paths as the real ones)."""
 
 import pytest
-import torch
 
 from mestereo.models import Du2CNN, MonoDepthClues
 
@@ -52,12 +51,3 @@ def make_du2cnn():
 def tiny_encoder_kwargs():
     return dict(TINY_ENCODER)
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """The model tests run many small operations: one thread is as fast as two on a free machine and several
-    times faster on a busy one (OpenMP threads wait for each other at every operation)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
