@@ -2,8 +2,8 @@
 # The run that trains the learned backend (conf/model/du2cnn_sharp.yaml) on the harder procedural scenes
 # (conf/data/procedural_hard.yaml: thin structures, textureless and repetitive layers, every match kept)
 # with right-view augmentation, in chunks:
-#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.max_minutes=30
-#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.resume=runs/du2cnn_sharp
+#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.max_minutes=30      # chunk 1
+#   mestereo train experiment=du2cnn_sharp hydra.run.dir=runs/du2cnn_sharp train.resume=runs/du2cnn_sharp train.max_minutes=45   # chunk 2, exactly where chunk 1 stopped
 # Each chunk stops cleanly after max_minutes and the next continues exactly where it stopped; the
 # exported weights' JSON records the commands, the steps and the machine.
 defaults:
@@ -24,7 +24,7 @@ data:
     background_slant: 0.5
 
 train:
-  max_steps: 2400
+  max_steps: 1700
   batch_size: 6
   lr: 1.0e-3
   weight_decay: 1.0e-5

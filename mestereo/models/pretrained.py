@@ -82,7 +82,7 @@ class ScaledStereo(nn.Module):
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
                       width: int | None = None, map_location: str | torch.device = "cpu",
-                      hints: bool | None = None) -> nn.Module:
+                      hints: bool | None = None, max_disparity: float | None = None) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -99,6 +99,10 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         map_location: device of the weights.
         hints: for a network trained with ``guidance``: run its classical matcher and use the hints
             (``True``), or run the same weights without any (``False``); ``None`` keeps the recorded setting.
+        max_disparity: the largest disparity (input pixels) the images hold, for a network with a
+            matching head: above the range its cost volume covers (``matching.max_disparity``), the
+            network runs at ``range / max_disparity`` of the input size, so that large captures stay
+            in range. Multiplies ``scale`` when both are given.
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.
@@ -127,6 +131,13 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()
+    if max_disparity is not None:
+        if not max_disparity > 0:
+            raise ValueError(f"max_disparity must be a positive number of pixels, got {max_disparity}")
+        if net.matching is None:
+            raise ValueError(f"max_disparity: the network of {source} has no matching head (no fixed range)")
+        covered = 4.0 * net.matching.candidates  # the 1/4-resolution volume's reach, in input pixels
+        scale = (1.0 if scale is None else float(scale)) * min(1.0, covered / float(max_disparity))
     if scale is not None and width is None:
         return net if float(scale) == 1 else ScaledStereo(net, float(scale)).eval()
     if width is None and net.disparity_scale is None:

@@ -33,6 +33,7 @@ from tqdm import tqdm
 
 from mestereo.losses import DisparityLoss, sequence_loss
 from mestereo.training import checkpoint as ckpt
+from mestereo.training import history
 from mestereo.training.augment import AugmentedStereo, collate
 from mestereo.training.curves import learning_curve, prediction_grid
 from mestereo.training.distributed import (
@@ -231,6 +232,8 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
     amp = bool(t.amp) and context.device.type == "cuda" and dtype == torch.float32
 
     metrics = MetricsLog(run_dir / METRICS, start) if main else None
+    if main:
+        history.start_chunk(run_dir, command_line(), start)
     bar = tqdm(total=int(t.max_steps), initial=start, desc="train", unit="step", dynamic_ncols=True,
                disable=not main)
     began = time.monotonic()
@@ -303,6 +306,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
             bar.close()
             if main:
                 metrics.close()
+                history.end_chunk(run_dir, step, "signal")
             log(f"{request.name or 'a signal'}: stopped after step {step}, checkpoint written; continue with "
                 f"mestereo train train.resume={run_dir} (and the same overrides)")
             raise SystemExit(request.status)
@@ -318,13 +322,14 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
     summary: dict[str, Any] = {"run_dir": str(run_dir), "step": step}
     if main:
         metrics.close()
+        history.end_chunk(run_dir, step, "max_steps" if step >= int(t.max_steps) else "max_minutes")
         model.float()  # the pictures, the evaluation and the export run in float32
         learning_curve(run_dir / METRICS, run_dir / "learning_curve.png")
         summary["validation"] = validate(cfg, model, run_dir, context.device)
         if t.evaluate:
             summary["evaluation"] = str(evaluate(cfg, model, run_dir))
         if t.export:
-            summary["export"] = str(export_backend(cfg, model, t.export, step))
+            summary["export"] = str(export_backend(cfg, model, t.export, step, run_dir))
         (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         log(f"trained to step {step}; wrote {run_dir}")
     barrier(context)
@@ -396,9 +401,20 @@ def evaluate(cfg: DictConfig, model: nn.Module, run_dir: Path) -> Path:
     return path
 
 
-def export_backend(cfg: DictConfig, model: nn.Module, path: str | os.PathLike, step: int) -> Path:
+def command_line() -> str | None:
+    """``mestereo train <overrides>`` of the running Hydra job (``None`` outside one)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return None
+    return "mestereo train " + " ".join(HydraConfig.get().overrides.task)
+
+
+def export_backend(cfg: DictConfig, model: nn.Module, path: str | os.PathLike, step: int,
+                   run_dir: str | os.PathLike | None = None) -> Path:
     """Write the trained Du2CNN (the pipeline's backend) as a safetensors file and, beside it, a JSON
-    with its config, the training config and the command that reproduces it."""
+    with its config, the training config, the command that reproduces it and, from ``run_dir``, every
+    chunk of the run (commands, steps, times, machines: :mod:`mestereo.training.history`)."""
     from hydra.core.hydra_config import HydraConfig
     from safetensors.torch import save_file
 
@@ -418,6 +434,8 @@ def export_backend(cfg: DictConfig, model: nn.Module, path: str | os.PathLike, s
         "train": OmegaConf.to_container(cfg.train, resolve=True),
         "data": OmegaConf.to_container(cfg.data, resolve=True),
         "seed": int(cfg.seed),
+        "chunks": history.read_chunks(run_dir) if run_dir is not None else [],
+        "machine": history.machine(),
     }
     info["train"].pop("eval_data", None)
     ckpt.atomic_write(config_path_for(path), lambda p: p.write_text(json.dumps(info, indent=2) + "\n"))

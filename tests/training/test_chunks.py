@@ -3,11 +3,14 @@ for the guided matching network (its SGBM hints are dropped at random: the resum
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 from train_helpers import final_weights, train_subprocess
 
 from mestereo.training.checkpoint import latest
+from mestereo.training.history import read_chunks
 
 STEPS = 4
 SHARP = [
@@ -37,6 +40,19 @@ def test_two_time_budgeted_chunks_equal_the_straight_run(tmp_path):
     assert second.returncode == 0, second.stderr[-2000:]
     assert "resumed from step 1" in second.stderr
     assert latest(chunked)[2] == STEPS
+
+    chunks = read_chunks(chunked)
+    assert [(c["start_step"], c["end_step"], c["reason"]) for c in chunks] == [(0, 1, "max_minutes"),
+                                                                              (1, STEPS, "max_steps")]
+    assert "train.resume=" in chunks[1]["command"] and chunks[0]["machine"]["cpu_count"] >= 1
+
+    # exporting from the finished run (no step left to train) writes the weights with the whole history
+    exported = train_subprocess(*SHARP, f"train.resume={chunked}", f"hydra.run.dir={chunked}",
+                                f"train.export={tmp_path / 'w.safetensors'}")
+    assert exported.returncode == 0, exported.stderr[-2000:]
+    info = json.loads((tmp_path / "w.json").read_text())
+    assert [c["start_step"] for c in info["chunks"]] == [0, 1, STEPS] and info["trained_steps"] == STEPS
+    assert info["machine"]["torch"] == torch.__version__
 
     a, b = final_weights(tmp_path / "straight"), final_weights(chunked)
     assert a.keys() == b.keys() and any("matching" in k for k in a)
