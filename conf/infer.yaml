@@ -16,4 +16,4 @@ infer:
   # through the backend in windows of at most this size: SGBM in full-width strips, others in tiles
   max_megapixels: 8.0    # null: no limit
   tile: false
-  tile_overlap: 160      # px each window reaches past its core: >= the largest disparity (the shipped network: 143 px)
+  tile_overlap: 160      # px a network's tile reaches past its core: >= the largest disparity (the shipped one: 143 px)

@@ -21,9 +21,14 @@ import math
 import torch
 from torch import nn
 
-#: Peak bytes per pixel and exposure of ``mestereo infer`` with a backend (RSS growth, measured by
-#: benchmarks/test_memory_bench.py at 1000x1500 with three exposures); other backends: the network's.
-BYTES_PER_PIXEL = {"du2cnn": 313.0, "sgbm": 242.0}
+#: Peak bytes per pixel and exposure of ``mestereo infer`` with a backend (peak resident memory of the
+#: whole command, measured by benchmarks/test_memory_bench.py at 1000x1500 with three exposures);
+#: other backends: the network's.
+BYTES_PER_PIXEL = {"du2cnn": 329.0, "sgbm": 265.0}
+
+#: Rows of context above and below each SGBM strip: full-width strips hold every match, and with 64 rows
+#: about 99 % of the pixels away from the seams come out as without strips (SGBM's paths run further).
+STRIP_OVERLAP = 64
 
 
 def peak_bytes(height: int, width: int, exposures: int, backend: str) -> float:
@@ -32,7 +37,7 @@ def peak_bytes(height: int, width: int, exposures: int, backend: str) -> float:
 
     Example:
         >>> round(peak_bytes(1000, 1500, 3, "du2cnn") / 1e9, 2)
-        1.41
+        1.48
     """
     per_pixel = BYTES_PER_PIXEL.get(backend, BYTES_PER_PIXEL["du2cnn"])
     return per_pixel * height * width * exposures
@@ -134,8 +139,9 @@ def tiled_core(max_pixels: float, width: int, overlap: int, strips: bool) -> tup
 
 def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn.Module:
     """``pipeline`` as it is when the item's images fit ``settings.max_megapixels`` (or it is null), else
-    with its backend in tiles (``settings.tile``: SGBM in full-width strips, any other backend in tiles
-    of ``settings.tile_overlap`` pixels of overlap); a :class:`~mestereo.apps.errors.UserError` with the
+    with its backend in tiles (``settings.tile``: SGBM in full-width strips with :data:`STRIP_OVERLAP` rows
+    of overlap, any other backend in tiles of ``settings.tile_overlap`` pixels of overlap); a
+    :class:`~mestereo.apps.errors.UserError` with the
     estimated peak memory and the way out when tiling is off."""
     from mestereo.apps.errors import UserError
     from mestereo.pipeline import StereoFusionPipeline
@@ -150,8 +156,8 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
         raise UserError(f"scene {item.get('name', '?')}: {w}x{h} images ({h * w / 1e6:.1f} Mpx, {n} exposures) "
                         f"need about {need:.1f} GB with backend={backend}, more than infer.max_megapixels={limit} "
                         "allows: run them in tiles (infer.tile=true) or raise infer.max_megapixels")
-    overlap = int(settings.get("tile_overlap", 160))
     strips = isinstance(pipeline.backend, SGBMStereo)
+    overlap = STRIP_OVERLAP if strips else int(settings.get("tile_overlap", 160))
     core = tiled_core(float(limit) * 1e6, w, overlap, strips)
     tiled = TiledStereo(pipeline.backend, core, overlap, strips=strips)
     return StereoFusionPipeline(tiled, pipeline.fusion).train(pipeline.training)

@@ -130,6 +130,33 @@ def test_evaluate_continues_in_its_own_folder_and_counts_what_is_on_disk(middleb
     assert {r["scenes"] for r in summary} == {"2"}
 
 
+def test_sigint_during_evaluate_counts_the_scenes_on_disk_and_the_rerun_continues(middlebury, tmp_path):
+    import signal
+    import time
+
+    root = tmp_path / "data"
+    for k in range(6):
+        shutil.copytree(middlebury / "Alpha", root / f"S{k}")
+    out = tmp_path / "e"
+    args = ("evaluate", *FAST, "data=middlebury2014", f"data.root={root}", f"hydra.run.dir={out}")
+    child = start_command(*args)
+    deadline = time.monotonic() + 120
+    while not (out / "scenes.csv").is_file() or not read_csv(out / "scenes.csv"):
+        assert child.poll() is None and time.monotonic() < deadline, child.stderr.read()
+        time.sleep(0.05)
+    child.send_signal(signal.SIGINT)
+    stopped = finish(child)
+    assert stopped.code == 130, stopped.err[-2000:]
+    on_disk = {r["scene"] for r in read_csv(out / "scenes.csv")}
+    assert f"interrupted: the {len(on_disk)} finished scene(s) are in scenes.csv" in stopped.out
+    resumed = run_command(*args)
+    assert resumed.code == 0, resumed.err[-2000:]
+    assert f"{len(on_disk)} scene(s) already scored there are kept" in resumed.out
+    rows = read_csv(out / "scenes.csv")
+    assert sorted({r["scene"] for r in rows}) == [f"S{k}" for k in range(6)]
+    assert len(rows) == 6 * len([r for r in rows if r["scene"] == "S0"])  # every scene once
+
+
 def real_run(*args, **kwargs):
     from mestereo.apps.scene import run_scene
 
@@ -181,12 +208,12 @@ def test_images_above_the_limit_are_refused_with_the_estimate_or_tiled(scene, tm
                              "infer.tile=true")
     assert "GB" in line
     whole = infer(scene, tmp_path / "whole")
-    tiled = infer(scene, tmp_path / "tiled", limit, "infer.tile=true", "infer.tile_overlap=24")
+    tiled = infer(scene, tmp_path / "tiled", limit, "infer.tile=true")
     assert whole.code == tiled.code == 0, tiled.err
     a, b = read_pfm(tmp_path / "whole" / "fused_disparity.pfm"), read_pfm(tmp_path / "tiled" / "fused_disparity.pfm")
     both = np.isfinite(a) & np.isfinite(b)
     assert both.mean() > 0.95
-    # SGBM in 54-row strips, then the fusion: within a pixel of the whole image's map nearly everywhere
+    # SGBM in 16-row strips with 64 rows of context, then the fusion: within a pixel of the whole map
     assert (np.abs(a[both] - b[both]) <= 1).mean() > 0.98
 
 

@@ -101,7 +101,7 @@ def test_fit_to_memory_refuses_with_the_estimate_or_tiles():
     pipeline = StereoFusionPipeline(Pointwise(), DisparityFusion()).eval()
     item = {"stereo": torch.rand(3, 2, 3, 1000, 1500), "name": "big"}
     settings = OmegaConf.create({"max_megapixels": 1.0, "tile": False, "tile_overlap": 32})
-    with pytest.raises(UserError, match=r"scene big: 1500x1000 images \(1.5 Mpx, 3 exposures\) need about 1.4 GB"):
+    with pytest.raises(UserError, match=r"scene big: 1500x1000 images \(1.5 Mpx, 3 exposures\) need about 1.5 GB"):
         fit_to_memory(pipeline, item, settings, "du2cnn")
     settings.tile = True
     tiled = fit_to_memory(pipeline, item, settings, "du2cnn")
