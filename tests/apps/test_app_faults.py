@@ -186,7 +186,7 @@ def test_evaluate_skips_a_scene_without_valid_ground_truth(middlebury, tmp_path,
 def test_a_device_this_machine_lacks_is_one_line(scene, tmp_path, device, words):
     import torch
 
-    if device.startswith("cuda") and torch.cuda.device_count() > 7:
+    if device == "cuda" and torch.cuda.is_available() or device == "cuda:7" and torch.cuda.device_count() > 7:
         pytest.skip("this machine has that GPU")
     assert_user_error(infer(scene, tmp_path / "o", f"device={device}"), *words)
 
