@@ -123,6 +123,26 @@ class TiledStereo(nn.Module):
         return f"core={self.core}, overlap={self.overlap}, strips={self.strips}"
 
 
+#: glibc's ``M_MMAP_THRESHOLD``: allocations from this size on get pages of their own.
+_MMAP_THRESHOLD, _ONE_MIB = -3, 1 << 20
+
+
+def return_freed_memory() -> bool:
+    """Let the memory of each finished window go back to the system (glibc only; ``False`` elsewhere).
+
+    glibc raises its mmap threshold each time a large block is freed, so the windows' later blocks come
+    from the heap, which keeps what they free: the peak then grows with the windows run, not with one.
+    A fixed threshold of 1 MiB keeps it at one window's (measured: 0.22 GB instead of 0.54 GB for the
+    network on a 1000 x 1500 stack in 0.5 Mpx windows).
+    """
+    import ctypes
+
+    try:
+        return bool(ctypes.CDLL(None).mallopt(_MMAP_THRESHOLD, _ONE_MIB))
+    except (AttributeError, OSError):
+        return False
+
+
 def tiled_core(max_pixels: float, width: int, overlap: int, strips: bool) -> tuple[int, int]:
     """The largest core whose window (core plus ``overlap`` on every side) holds at most ``max_pixels``
     pixels: full-width rows for ``strips``, else squares; at least 16 px a side.
@@ -158,6 +178,7 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
                         "allows: run them in tiles (infer.tile=true) or raise infer.max_megapixels")
     strips = isinstance(pipeline.backend, SGBMStereo)
     overlap = STRIP_OVERLAP if strips else int(settings.get("tile_overlap", 160))
+    return_freed_memory()
     core = tiled_core(float(limit) * 1e6, w, overlap, strips)
     tiled = TiledStereo(pipeline.backend, core, overlap, strips=strips)
     return StereoFusionPipeline(tiled, pipeline.fusion).train(pipeline.training)
