@@ -118,6 +118,18 @@ def environment_message(error: BaseException) -> str | None:
     return None
 
 
+def optional_dependency(error: BaseException) -> str | None:
+    """The line of an ImportError that names its extra (``pip install ...``), found anywhere in the chain of
+    causes (Hydra wraps errors raised while it builds an object): an optional dependency that is missing."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        seen.add(id(error))
+        if isinstance(error, ImportError) and "pip install" in str(error):
+            return one_line(str(error))
+        error = error.__cause__ or error.__context__
+    return None
+
+
 def error_message(error: BaseException) -> str | None:
     """The one-line message for a user, configuration or environment error, ``None`` for anything else
     (a bug)."""
@@ -126,6 +138,8 @@ def error_message(error: BaseException) -> str | None:
 
     if isinstance(error, UserError):
         return one_line(str(error))
+    if (missing := optional_dependency(error)) is not None:
+        return missing
     if isinstance(error, MissingMandatoryValue):
         return f"{error.full_key} is not set: give it on the command line ({error.full_key}=...)"
     if isinstance(error, InstantiationException) and (message := instantiation_message(error)):

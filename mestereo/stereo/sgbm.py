@@ -24,7 +24,7 @@ def _cv2():
         import cv2
     except ImportError as err:
         raise ImportError(
-            "mestereo.stereo.SGBMStereo needs OpenCV; install the cv extra: pip install 'mestereo[cv]'"
+            "mestereo.stereo.SGBMStereo needs OpenCV; install the cv extra: pip install \"mestereo[cv]\""
         ) from err
     return cv2
 
@@ -36,7 +36,7 @@ def _ximgproc():
         raise ImportError(
             "SGBMStereo(wls=True) needs cv2.ximgproc, part of the OpenCV contrib build: "
             "pip uninstall opencv-python-headless && pip install opencv-contrib-python-headless "
-            "(the cv extra, pip install 'mestereo[cv]', installs it)"
+            "(the cv extra, pip install \"mestereo[cv]\", installs it)"
         )
     return ximgproc
 
