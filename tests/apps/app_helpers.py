@@ -2,44 +2,22 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import subprocess
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from helpers import Run, run_app  # noqa: F401  (the app tests import them from here)
 from skimage import data
 from skimage import io as skio
 
-from mestereo.apps import cli
 from mestereo.data.pfm import write_pfm
 
 # The shipped Motorcycle pair is a quarter of Motorcycle-perfect; these are its quarter-size
 # calibration values (focal and doffs scaled by 1/4, baseline in mm unchanged).
 QUARTER_FOCAL, QUARTER_DOFFS, BASELINE = 3979.911 / 4, 124.343 / 4, 193.001
 SHRINK = 4  # the tiny scenes are the shipped pair shrunk 4x more: 185 x 125
-
-
-@dataclass
-class Run:
-    code: int
-    out: str
-    err: str
-
-    @property
-    def err_lines(self) -> list[str]:
-        return [line for line in self.err.splitlines() if line.strip()]
-
-
-def run_app(*args: str) -> Run:
-    """``mestereo <args>`` in this process; its exit status, stdout and stderr."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main(list(args))
-    return Run(code, out.getvalue(), err.getvalue())
 
 
 def command_environment() -> dict[str, str]:
