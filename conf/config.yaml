@@ -1,6 +1,6 @@
 # mestereo's root config: every app (demo, evaluate, infer, train) composes this file.
 defaults:
-  - backend: du2cnn      # the shipped network; backend=sgbm: OpenCV's semi-global matching
+  - backend: sgbm_wls    # OpenCV SGBM + WLS, the most accurate on real scenes (README); backend=du2cnn: the network
   - fusion: fixed
   - model: du2cnn_compact
   - data: sample

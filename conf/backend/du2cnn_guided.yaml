@@ -1,8 +1,11 @@
-# The learned backend with hints: the shipped network (conf/backend/du2cnn.yaml) given OpenCV SGBM's
-# left-right-checked disparity as sparse hints (Guided Stereo Matching; conf/model/du2cnn_sharp.yaml,
-# `guidance`). The same weights as backend=du2cnn, which runs them without hints.
-defaults:
-  - du2cnn
-  - _self_
-
+# The learned backend with hints: the network of conf/model/du2cnn_sharp.yaml (a matching head that keeps
+# edges, docs/learned_stereo.md), shipped as mestereo/weights/du2cnn_sharp.safetensors, given OpenCV SGBM's
+# left-right-checked disparity as sparse hints (Guided Stereo Matching). Its cost volume covers 0-96 px and
+# it runs on the input as it is; backend.max_disparity=<px> runs it smaller when the disparities go further.
+# backend.hints=false runs the same weights without hints.
+_target_: mestereo.models.pretrained.pretrained_du2cnn
+weights: du2cnn_sharp  # a shipped name (mestereo/weights/<name>.safetensors), a .safetensors file, or a train run folder
+scale: null            # resolution the network runs at, relative to the input (null or 1: as it is)
+width: null            # instead of scale: the width in pixels it runs at
+max_disparity: null    # the largest disparity the images hold, if above the network's 96 px
 hints: true

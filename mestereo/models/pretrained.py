@@ -25,6 +25,22 @@ WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "du2cnn_compact.safetensors"
 
 
+def shipped(weights: str | PathLike | None) -> Path:
+    """The weights file or run folder ``weights`` names: ``None`` is the default shipped file, a bare name
+    (no folder, no suffix) a shipped file ``mestereo/weights/<name>.safetensors``, anything else a path.
+
+    Example:
+        >>> shipped("du2cnn_sharp").name
+        'du2cnn_sharp.safetensors'
+    """
+    if weights is None:
+        return DEFAULT_WEIGHTS
+    path = Path(weights)
+    if len(path.parts) == 1 and not path.suffix and (WEIGHTS_DIR / f"{path}.safetensors").is_file():
+        return WEIGHTS_DIR / f"{path}.safetensors"
+    return path
+
+
 def config_path_for(weights: str | PathLike) -> Path:
     """The JSON that goes with a weights file: same name, ``.json``."""
     return Path(weights).with_suffix(".json")
@@ -87,8 +103,9 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
 
     Args:
         weights: a ``.safetensors`` file written by ``mestereo train train.export=...`` (its ``.json``
-            beside it), or a ``mestereo train`` run folder (its latest checkpoint, whose metadata holds
-            the architecture); ``None`` for the shipped ``du2cnn_compact.safetensors``.
+            beside it), a ``mestereo train`` run folder (its latest checkpoint, whose metadata holds
+            the architecture), the name of a shipped file (``"du2cnn_sharp"``: see :func:`shipped`), or
+            ``None`` for the shipped ``du2cnn_compact.safetensors``.
         scale: resolution the network runs at, relative to the input (1: as it is). Any value other
             than 1 wraps the network in :class:`ScaledStereo`.
         width: the width in pixels the network runs at (inputs that are narrower run as they
@@ -116,7 +133,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         >>> net(torch.rand(1, 2, 3, 48, 64)).shape
         torch.Size([1, 1, 48, 64])
     """
-    path = Path(DEFAULT_WEIGHTS if weights is None else weights)
+    path = shipped(weights)
     if path.is_dir():
         info, state, source = _from_run(path)
     else:
@@ -140,7 +157,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         scale = (1.0 if scale is None else float(scale)) * min(1.0, covered / float(max_disparity))
     if scale is not None and width is None:
         return net if float(scale) == 1 else ScaledStereo(net, float(scale)).eval()
-    if width is None and net.disparity_scale is None:
+    if width is None and net.disparity_scale is None and net.matching is None:
         # Disparities as fractions of the width: run at the width the network was trained at.
         crop = ((info.get("train") or {}).get("augment") or {}).get("crop")
         width = None if crop is None else int(crop[1])

@@ -13,20 +13,20 @@ from mestereo.data.pfm import read_pfm
 EXPOSURES = 3
 
 
-# The shipped network's fused EPE (px) on the demo's sample must stay below this bound (the README's
-# training section states it beside the measured value, 3.51 px).
-SHIPPED_EPE_BOUND = 5.0
+# The shipped network's fused EPE (px) on the demo's sample must stay below this bound (docs/training.md
+# states it beside the measured value, 3.51 px).
+NETWORK_EPE_BOUND = 5.0
 
 SHIPPED = "as shipped"
+NETWORK = "backend=du2cnn"
 
-
-VARIANTS = [SHIPPED, "backend=sgbm", "backend=sgbm fusion=fixed"]
+VARIANTS = [SHIPPED, "backend=sgbm", "backend=sgbm fusion=fixed", NETWORK]
 
 
 @pytest.fixture(scope="module", params=VARIANTS)
 def demo(request, tmp_path_factory):
-    """``mestereo demo`` as shipped (the trained Du2CNN, the confidence-aware fusion), with OpenCV's SGBM,
-    and with SGBM and the paper's fusion."""
+    """``mestereo demo`` as shipped (SGBM + WLS, the confidence-aware fusion), with plain SGBM, with SGBM and the
+    paper's fusion, and with the trained Du2CNN."""
     out = tmp_path_factory.mktemp("demo")
     extra = [] if request.param == SHIPPED else request.param.split()
     run = run_app("demo", *extra, f"hydra.run.dir={out}")
@@ -58,8 +58,9 @@ def test_demo_writes_every_file_and_says_where(demo):
     lines = [line for line in (out / "table.md").read_text().splitlines() if line.startswith("|")]
     assert len(lines) == 2 + EXPOSURES + 1  # header, separator, exposures, fused
     assert f"wrote {out}" in run.out
-    title = {SHIPPED: "backend=du2cnn, fusion=confident", "backend=sgbm": "backend=sgbm, fusion=confident",
-             "backend=sgbm fusion=fixed": "backend=sgbm, fusion=fixed"}[variant]
+    title = {SHIPPED: "backend=sgbm_wls, fusion=confident", "backend=sgbm": "backend=sgbm, fusion=confident",
+             "backend=sgbm fusion=fixed": "backend=sgbm, fusion=fixed",
+             NETWORK: "backend=du2cnn, fusion=confident"}[variant]
     assert "| fused |" in run.out and f"Motorcycle: {title}" in run.out
 
 
@@ -78,9 +79,9 @@ def test_demo_table_matches_the_written_map_and_the_shipped_ground_truth(demo):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("demo", VARIANTS[1:], indirect=True)
+@pytest.mark.parametrize("demo", VARIANTS[:3], indirect=True)
 def test_fused_beats_every_single_exposure_on_bad2(demo):
-    """With SGBM, holes counted as bad, for the paper's fusion and the confidence-aware one."""
+    """With SGBM (with and without WLS), holes counted as bad, for the paper's fusion and the confidence-aware one."""
     out, run, _ = demo
     rows = table(out)
     exposures = [v for k, v in rows.items() if k != "fused"]
@@ -91,12 +92,12 @@ def test_fused_beats_every_single_exposure_on_bad2(demo):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("demo", [SHIPPED], indirect=True)
-def test_shipped_network_is_the_default_and_its_fused_epe_is_within_the_bound(demo):
+@pytest.mark.parametrize("demo", [NETWORK], indirect=True)
+def test_the_shipped_networks_fused_epe_is_within_the_bound(demo):
     out, _, _ = demo
     rows = table(out)
     assert rows["fused"]["disp_density"] == 1.0  # a network leaves no holes
-    assert math.isfinite(rows["fused"]["disp_epe"]) and rows["fused"]["disp_epe"] < SHIPPED_EPE_BOUND, rows
+    assert math.isfinite(rows["fused"]["disp_epe"]) and rows["fused"]["disp_epe"] < NETWORK_EPE_BOUND, rows
 
 
 def test_demo_takes_overrides(middlebury, tmp_path):

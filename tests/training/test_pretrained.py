@@ -124,3 +124,10 @@ def test_a_width_relative_network_runs_at_its_training_width(tmp_path):
     loaded = pretrained_du2cnn(tmp_path / "w.safetensors")
     assert isinstance(loaded, ScaledStereo) and loaded.width == 48
     assert loaded(torch.rand(1, 2, 3, 40, 96)).shape == (1, 1, 40, 96)
+
+
+def test_hints_need_a_network_trained_with_guidance():
+    with pytest.raises(ValueError, match="trained without guidance"):
+        pretrained_du2cnn(hints=True)
+    with pytest.raises(ValueError, match="no matching head"):
+        pretrained_du2cnn(max_disparity=200)

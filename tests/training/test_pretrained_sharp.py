@@ -1,0 +1,47 @@
+"""The shipped matching network (mestereo/weights/du2cnn_sharp.safetensors, backend=du2cnn_guided): it loads
+into the architecture its JSON records, that JSON holds the run's chunks, and the backend keys act as documented."""
+
+from __future__ import annotations
+
+import torch
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
+from omegaconf import OmegaConf
+
+from mestereo.config import compose, config_dir
+from mestereo.models.pretrained import ScaledStereo, pretrained_du2cnn, read_info, shipped
+
+SHARP = shipped("du2cnn_sharp")
+
+
+def test_the_name_finds_the_shipped_file_and_its_json_records_every_chunk():
+    assert SHARP.is_file() and SHARP.stat().st_size < 20 * 2**20
+    info = read_info(SHARP)
+    assert info["du2cnn"]["matching"]["max_disparity"] == 96 and info["du2cnn"]["guidance"]
+    chunks = info["chunks"]
+    assert len(chunks) >= 2 and chunks[0]["start_step"] == 0
+    assert all(c["command"].startswith("mestereo train ") and c["machine"]["cpu_count"] >= 1 for c in chunks)
+    assert all(a["end_step"] == b["start_step"] for a, b in zip(chunks, chunks[1:]))
+    assert chunks[-1]["end_step"] == info["trained_steps"]
+
+
+def test_the_documented_command_composes_the_shipped_architecture():
+    info = read_info(SHARP)
+    with initialize_config_dir(str(config_dir()), version_base=None):
+        cfg = hydra_compose("train_app", ["experiment=du2cnn_sharp"])
+    assert OmegaConf.to_container(cfg.model.du2cnn, resolve=True) == info["du2cnn"]
+    assert OmegaConf.to_container(compose(["model=du2cnn_sharp"]).model.du2cnn, resolve=True) == info["du2cnn"]
+
+
+def test_it_runs_on_the_input_as_it_is_with_or_without_hints_and_scales_for_larger_disparities():
+    net = pretrained_du2cnn("du2cnn_sharp")
+    assert not isinstance(net, ScaledStereo) and net.hints and not net.training  # pixels: no rescaling
+    assert not pretrained_du2cnn("du2cnn_sharp", hints=False).hints
+    pair = torch.rand(1, 2, 3, 40, 72)
+    with torch.inference_mode():
+        assert torch.isfinite(net(pair)).all() and (net(pair) >= 0).all()
+    wide = pretrained_du2cnn("du2cnn_sharp", max_disparity=192)  # beyond the 96 px volume: half the size
+    assert isinstance(wide, ScaledStereo) and wide.scale == 0.5
+    assert not isinstance(pretrained_du2cnn("du2cnn_sharp", max_disparity=64), ScaledStereo)
+    guided = compose(["backend=du2cnn_guided"]).backend
+    assert guided.weights == "du2cnn_sharp" and guided.hints is True
