@@ -15,14 +15,14 @@ APPS = ("demo", "evaluate", "infer")
 
 
 def readme_table() -> dict[str, float]:
-    """``{"backend=... fusion=...": mean bad-3}`` from the table between the README's ``default-table`` markers."""
+    """``{"<overrides>": mean bad-3}`` from the table between the README's ``default-table`` markers."""
     text = README.read_text()
     match = re.search(r"<!-- default-table -->(.*?)<!-- /default-table -->", text, re.S)
     assert match, "the README has no default-table block"
     rows = {}
     for line in match.group(1).splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        found = re.fullmatch(r"\**`(backend=\S+ fusion=\S+)`\**", cells[0]) if cells else None
+        found = re.fullmatch(r"\**`((?:\S+=\S+ ?)+)`\**", cells[0]) if cells else None
         if found:
             rows[found.group(1)] = float(cells[1].strip("*"))
     assert len(rows) >= 4, rows
