@@ -1,5 +1,6 @@
-r"""The apps' learned backend against OpenCV SGBM on the same pairs, at the sample's full 741 x 500, in
-interleaved rounds: 3 exposures x (left view, mirrored right view), what the confident fusion needs.
+r"""The matching network (backend=du2cnn_guided, with and without hints) against OpenCV SGBM on the same
+pairs, at the sample's full 741 x 500, in interleaved rounds: 3 exposures x (left view, mirrored right
+view), what the confident fusion needs.
 
     OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=2 .venv/bin/python -m pytest benchmarks/test_backend_bench.py \
         --benchmark-only -s
@@ -58,12 +59,12 @@ def test_backend_vs_sgbm_interleaved(benchmark, pairs):
     sgbm, plain, guided = SGBMStereo(), _network(False), _network(True)
     for fn in (sgbm, plain, guided):  # warm-up
         _seconds(fn, pairs[:1])
-    ratios: dict[str, list[float]] = {"du2cnn": [], "du2cnn_guided": []}
-    times: dict[str, list[float]] = {"sgbm": [], "du2cnn": [], "du2cnn_guided": []}
+    ratios: dict[str, list[float]] = {"du2cnn_guided_no_hints": [], "du2cnn_guided": []}
+    times: dict[str, list[float]] = {"sgbm": [], "du2cnn_guided_no_hints": [], "du2cnn_guided": []}
     for _ in range(ROUNDS):
         anchor = _seconds(sgbm, pairs)
         times["sgbm"].append(anchor)
-        for name, net in (("du2cnn", plain), ("du2cnn_guided", guided)):
+        for name, net in (("du2cnn_guided_no_hints", plain), ("du2cnn_guided", guided)):
             seconds = _seconds(net, pairs)
             times[name].append(seconds)
             ratios[name].append(seconds / anchor)
