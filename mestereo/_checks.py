@@ -52,3 +52,11 @@ def check_same_sizes(a: torch.Tensor, a_name: str, b: torch.Tensor, b_name: str,
             raise ValueError(
                 f"{a_name} {tuple(a.shape)} and {b_name} {tuple(b.shape)} differ in dimension {d}"
             )
+
+
+def check_integer(value: object, name: str, minimum: int = 1) -> int:
+    """``value`` as an ``int`` if it is a whole number ``>= minimum`` (not a bool), else a ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value or value < minimum:
+        kind = {1: "a positive integer", 0: "a non-negative integer"}.get(minimum, f"an integer >= {minimum}")
+        raise ValueError(f"{name} must be {kind}, got {value!r}")
+    return int(value)

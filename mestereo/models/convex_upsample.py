@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo._checks import check_float, check_integer, check_shape, check_tensor
 
 
 def convex_upsample(x: torch.Tensor, mask: torch.Tensor, factor: int) -> torch.Tensor:
@@ -38,7 +38,7 @@ def convex_upsample(x: torch.Tensor, mask: torch.Tensor, factor: int) -> torch.T
     check_shape(x, "x", "B,C,H,W")
     check_float(x, "x")
     check_float(mask, "mask")
-    factor = _check_factor(factor)
+    factor = check_integer(factor, "factor")
     b, c, h, w = x.shape
     if mask.shape != (b, 9 * factor**2, h, w):
         raise ValueError(f"mask must have shape {(b, 9 * factor**2, h, w)} for x {tuple(x.shape)} and factor "
@@ -69,7 +69,7 @@ class ConvexUpsample(nn.Module):
 
     def __init__(self, channels: int, factor: int, hidden: int = 64) -> None:
         super().__init__()
-        self.factor = _check_factor(factor)
+        self.factor = check_integer(factor, "factor")
         self.mask = nn.Sequential(nn.Conv2d(channels, hidden, 3, padding=1), nn.ReLU(inplace=True),
                                   nn.Conv2d(hidden, 9 * self.factor**2, 1))
         nn.init.zeros_(self.mask[-1].weight)
@@ -81,9 +81,3 @@ class ConvexUpsample(nn.Module):
 
     def extra_repr(self) -> str:
         return f"factor={self.factor}"
-
-
-def _check_factor(factor: int) -> int:
-    if isinstance(factor, bool) or int(factor) != factor or factor < 1:
-        raise ValueError(f"factor must be a positive integer, got {factor!r}")
-    return int(factor)

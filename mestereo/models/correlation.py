@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo._checks import check_float, check_integer, check_shape, check_tensor
 
 
 def correlation_1d(left: torch.Tensor, right: torch.Tensor, max_disparity: int) -> torch.Tensor:
@@ -35,7 +35,7 @@ def correlation_1d(left: torch.Tensor, right: torch.Tensor, max_disparity: int) 
         check_float(x, name)
     if left.shape != right.shape:
         raise ValueError(f"left and right must have one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
-    d_max, w = _check_max_disparity(max_disparity), left.shape[-1]
+    d_max, w = check_integer(max_disparity, "max_disparity"), left.shape[-1]
     padded = F.pad(right, (d_max - 1, 0))  # zeros where the candidate leaves the right view
     costs = [(left * padded[..., d_max - 1 - d:d_max - 1 - d + w]).mean(1) for d in range(d_max)]
     volume = torch.stack(costs, 1)
@@ -55,16 +55,10 @@ class Correlation1D(nn.Module):
 
     def __init__(self, max_disparity: int) -> None:
         super().__init__()
-        self.max_disparity = _check_max_disparity(max_disparity)
+        self.max_disparity = check_integer(max_disparity, "max_disparity")
 
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
         return correlation_1d(left, right, self.max_disparity)
 
     def extra_repr(self) -> str:
         return f"max_disparity={self.max_disparity}"
-
-
-def _check_max_disparity(max_disparity: int) -> int:
-    if isinstance(max_disparity, bool) or int(max_disparity) != max_disparity or max_disparity < 1:
-        raise ValueError(f"max_disparity must be a positive integer, got {max_disparity!r}")
-    return int(max_disparity)

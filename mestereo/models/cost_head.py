@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo._checks import check_float, check_integer, check_shape, check_tensor
 from mestereo.models.mbconv import ConvBNAct
 
 
@@ -44,11 +44,10 @@ def mode_soft_argmax(logits: torch.Tensor, radius: int = 1) -> torch.Tensor:
     check_tensor(logits, "logits")
     check_shape(logits, "logits", "B,D,H,W")
     check_float(logits, "logits")
-    if isinstance(radius, bool) or int(radius) != radius or radius < 0:
-        raise ValueError(f"radius must be a non-negative integer, got {radius!r}")
+    radius = check_integer(radius, "radius", minimum=0)
     candidates = torch.arange(logits.shape[1], device=logits.device, dtype=logits.dtype).view(1, -1, 1, 1)
     best = logits.detach().argmax(dim=1, keepdim=True)
-    window = (candidates - best).abs() <= int(radius)
+    window = (candidates - best).abs() <= radius
     weights = logits.masked_fill(~window, float("-inf")).softmax(dim=1)
     return (weights * candidates).sum(dim=1, keepdim=True)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo._checks import check_float, check_integer, check_shape, check_tensor
 
 
 def lookup_cost(volume: torch.Tensor, disparity: torch.Tensor, radius: int) -> torch.Tensor:
@@ -33,9 +33,8 @@ def lookup_cost(volume: torch.Tensor, disparity: torch.Tensor, radius: int) -> t
     check_shape(volume, "volume", "B,D,H,W")
     b, d, h, w = volume.shape
     check_shape(disparity, "disparity", "B,1,H,W", B=b, H=h, W=w)
-    if isinstance(radius, bool) or int(radius) != radius or radius < 0:
-        raise ValueError(f"radius must be a non-negative integer, got {radius!r}")
-    offsets = torch.arange(-int(radius), int(radius) + 1, device=volume.device, dtype=volume.dtype).view(1, -1, 1, 1)
+    radius = check_integer(radius, "radius", minimum=0)
+    offsets = torch.arange(-radius, radius + 1, device=volume.device, dtype=volume.dtype).view(1, -1, 1, 1)
     position = disparity + offsets  # (B, 2r+1, H, W)
     low = position.detach().floor()
     frac = position - low
