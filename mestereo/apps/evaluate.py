@@ -168,6 +168,11 @@ class Logs:
         self.logs[name].write(rows)
         self.scenes.update(str(r["scene"]) for r in rows)
 
+    def scenes_on_disk(self) -> set[str]:
+        """The scenes whose rows are complete in the files now: read back, since an interrupt can land
+        between a write reaching the disk and :attr:`scenes` learning of it."""
+        return {str(r["scene"]) for name, columns in LOGS.items() for r in finished_rows(self.out / name, columns)}
+
 
 def valid_ground_truth(gt: object) -> bool:
     """No ground truth at all (``None``: scored by agreement), or one with a usable pixel (finite, > 0)."""
@@ -249,7 +254,7 @@ def run(cfg: DictConfig) -> Path:
     except KeyboardInterrupt:
         # what is on disk counts, also a scene whose pictures were being drawn
         files = ", ".join(logs.logs) or "no file yet"
-        print(f"interrupted: the {len(logs.scenes)} finished scene(s) are in {files} of {out}; the same "
+        print(f"interrupted: the {len(logs.scenes_on_disk())} finished scene(s) are in {files} of {out}; the same "
               f"command with hydra.run.dir={out} continues")
         raise
 

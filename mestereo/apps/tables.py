@@ -9,6 +9,7 @@ fills the fused rows only. Scenes without ground truth get agreement rows (:data
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
@@ -117,10 +118,13 @@ class CsvLog:
                 csv.writer(f).writerow(self.columns)
 
     def write(self, rows: Iterable[Mapping[str, object]]) -> None:
+        # the rows go out in one write call, so an interrupt leaves all of them on disk or none
+        text = io.StringIO()
+        writer = csv.writer(text)
+        for row in rows:
+            writer.writerow([cell(row.get(c)) for c in self.columns])
         with self.path.open("a", newline="") as f:
-            writer = csv.writer(f)
-            for row in rows:
-                writer.writerow([cell(row.get(c)) for c in self.columns])
+            f.write(text.getvalue())
             f.flush()
             os.fsync(f.fileno())
 
