@@ -86,6 +86,15 @@ class StopRequest:
         return signal.Signals(self.signal).name if self.signal else ""
 
 
+def ignore_stop_signals(worker_id: int) -> None:
+    """``worker_init_fn`` of the training DataLoader: its workers leave SIGINT and SIGTERM to the main
+    process. A signal to the whole process group (Ctrl-C in a terminal, ``pkill -f``) would otherwise kill
+    a worker first, and its death would end the run before the main process writes its checkpoint; the
+    workers still end when the main process shuts the loader down."""
+    for s in STATUS:
+        signal.signal(s, signal.SIG_IGN)
+
+
 @contextmanager
 def stop_on_signals() -> Iterator[StopRequest]:
     """While inside, SIGINT and SIGTERM only set the request (the loop checks it after each step); a second

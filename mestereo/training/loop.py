@@ -45,7 +45,14 @@ from mestereo.training.distributed import (
     setup,
     teardown,
 )
-from mestereo.training.guards import StopRequest, apply_lr, check_data, check_settings, stop_on_signals
+from mestereo.training.guards import (
+    StopRequest,
+    apply_lr,
+    check_data,
+    check_settings,
+    ignore_stop_signals,
+    stop_on_signals,
+)
 
 METRICS = "metrics.csv"
 COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3", "lr",
@@ -225,7 +232,8 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
     # its own generator: the loader's seed draw must not move the global RNG, which the model may use in its
     # forward (hint dropout) and which a resumed run restores before this point
     loader = DataLoader(dataset, batch_sampler=batches, collate_fn=collate, num_workers=int(t.num_workers),
-                        persistent_workers=False, generator=torch.Generator().manual_seed(int(cfg.seed)))
+                        persistent_workers=False, generator=torch.Generator().manual_seed(int(cfg.seed)),
+                        worker_init_fn=ignore_stop_signals)
     loss_fn = DisparityLoss(**{k: t.loss[k] for k in ("l1", "ssim", "grad", "ssim_window")})
     end_to_end = any(p.requires_grad for p in model.fusion.parameters())
     dtype = dtype_of(cfg)

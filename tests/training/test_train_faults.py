@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -50,16 +51,24 @@ def test_data_without_ground_truth_is_refused_before_the_first_step(tmp_path):
     assert not rows_of(tmp_path / "out")
 
 
-@pytest.mark.parametrize(("sig", "status", "name"), [(signal.SIGINT, 130, "SIGINT"), (signal.SIGTERM, 143, "SIGTERM")])
-def test_a_signal_finishes_the_step_writes_a_checkpoint_and_says_how_to_resume(tmp_path, sig, status, name):
+@pytest.mark.parametrize(("sig", "status", "name", "workers"), [
+    (signal.SIGINT, 130, "SIGINT", 0),
+    (signal.SIGTERM, 143, "SIGTERM", 0),
+    (signal.SIGTERM, 143, "SIGTERM", 1),  # to the process group, as pkill -f or a terminal's Ctrl-C: the worker too
+])
+def test_a_signal_finishes_the_step_writes_a_checkpoint_and_says_how_to_resume(tmp_path, sig, status, name, workers):
     run_dir = tmp_path / "run"
     command = [sys.executable, "-m", "mestereo.apps.cli", "train", *QUICK, "train.max_steps=100000",
-               "train.checkpoint_every=100000", f"hydra.run.dir={run_dir}"]
-    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment())
+               "train.checkpoint_every=100000", f"train.num_workers={workers}", f"hydra.run.dir={run_dir}"]
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment(),
+                             start_new_session=True)
     deadline = time.monotonic() + 120
     while len(rows_of(run_dir)) < 2 and child.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
-    child.send_signal(sig)
+    if workers:
+        os.killpg(child.pid, sig)
+    else:
+        child.send_signal(sig)
     out, err = child.communicate(timeout=120)
     assert child.returncode == status, err[-3000:]
     steps = len(rows_of(run_dir))
