@@ -5,6 +5,10 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
 
 def config_dir() -> Path:
     """Absolute path of the folder that holds ``config.yaml`` and the config groups.
@@ -29,10 +33,6 @@ def compose(overrides: list[str] | None = None, config_name: str = "config"):
         >>> cfg.fusion.learnable
         True
     """
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):

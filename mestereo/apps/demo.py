@@ -17,12 +17,13 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from mestereo.apps.errors import UserError, reporting_user_errors, user_input
+from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import choice, open_dataset, output_dir, write_map_pfm, write_radiance, write_scene_pictures
-from mestereo.apps.scene import build_method, hdr_config, run_scene, with_radiance
-from mestereo.apps.scoring import scene_rows
-from mestereo.apps.tables import Metric, metric_table, write_csv
 from mestereo.config import config_dir
+from mestereo.errors import UserError, user_input
+from mestereo.evaluation.scene import build_method, hdr_config, run_scene, with_radiance
+from mestereo.evaluation.scoring import scene_rows
+from mestereo.evaluation.tables import Metric, metric_table, write_csv
 
 DEMO_COLUMNS = (
     ("disp_epe", Metric("epe", "disp EPE (px)", True)),

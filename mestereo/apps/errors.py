@@ -1,6 +1,6 @@
-"""User errors: problems with what the user gave (a file, a folder, an override), reported as one line.
+"""User errors (:class:`mestereo.errors.UserError`, a bad value, a missing file), reported as one line.
 
-The apps raise :class:`UserError` for bad input. Each app's Hydra main runs inside
+The apps and the layers below raise :class:`~mestereo.errors.UserError` for bad input. Each app's Hydra main runs inside
 :func:`reporting_user_errors`, which prints such an error (and a configuration error: a bad value
 given to a config node, a mandatory value not set) as one line on stderr, without a traceback, and
 exits with status 2. Anything else is a bug and keeps its traceback.
@@ -13,64 +13,13 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+import torch
+from hydra.errors import CompactHydraException, InstantiationException, OverrideParseException
+from omegaconf.errors import MissingMandatoryValue
+
+from mestereo.errors import UserError, describe, one_line
+
 USER_ERROR_STATUS = 2  # exit status of a user error (as argparse uses for a usage error)
-
-
-class UserError(Exception):
-    """Bad input from the user: the message names the file (or override) and the problem.
-
-    Example:
-        >>> str(UserError("left.png: no such file"))
-        'left.png: no such file'
-    """
-
-
-def one_line(text: str) -> str:
-    """Collapse a (possibly multi-line) message into one line."""
-    return " ".join(str(text).split())
-
-
-def describe(error: BaseException) -> str:
-    """A one-line description of a reader's error, naming the file when the error knows it."""
-    if isinstance(error, OSError) and error.filename is not None and error.strerror:
-        return f"{error.filename}: {error.strerror}"
-    return one_line(str(error)) or type(error).__name__
-
-
-@contextmanager
-def user_input(context: str | None = None) -> Iterator[None]:
-    """Turn the errors that readers raise on bad input into a :class:`UserError`.
-
-    Readers raise ``OSError`` (missing or unreadable files) and ``ValueError`` (corrupt files, sizes
-    that do not match, calibration without the needed fields); Hydra's ``instantiate`` wraps what a
-    constructor raises, so the cause is unwrapped. Use it only around code that reads what the user
-    gave, so that a bug elsewhere keeps its traceback.
-
-    Args:
-        context: what was being read, put in front of the message (e.g. ``"scene 3"``).
-
-    Example:
-        >>> try:
-        ...     with user_input("calib"):
-        ...         raise ValueError("calib.txt: no 'baseline' field")
-        ... except UserError as e:
-        ...     print(e)
-        calib: calib.txt: no 'baseline' field
-    """
-    from hydra.errors import InstantiationException
-
-    prefix = f"{context}: " if context else ""
-    try:
-        yield
-    except UserError:
-        raise
-    except InstantiationException as error:
-        cause = error.__cause__
-        if isinstance(cause, UserError | OSError | ValueError):
-            raise UserError(prefix + describe(cause)) from error
-        raise
-    except (OSError, ValueError) as error:
-        raise UserError(prefix + describe(error)) from error
 
 
 def config_error_message(error: BaseException) -> str:
@@ -107,8 +56,6 @@ QUOTE_HINT = ("quote a value with spaces or non-ASCII characters, the quotes ins
 def environment_message(error: BaseException) -> str | None:
     """One line for a fault of the machine rather than of the code: a file or folder that cannot be
     written, memory that runs out."""
-    import torch
-
     if isinstance(error, MemoryError | torch.OutOfMemoryError) or (
             isinstance(error, RuntimeError) and "not enough memory" in str(error)):
         return ("out of memory: give smaller images, or run them in tiles (infer.tile=true, "
@@ -133,9 +80,6 @@ def optional_dependency(error: BaseException) -> str | None:
 def error_message(error: BaseException) -> str | None:
     """The one-line message for a user, configuration or environment error, ``None`` for anything else
     (a bug)."""
-    from hydra.errors import CompactHydraException, InstantiationException, OverrideParseException
-    from omegaconf.errors import MissingMandatoryValue
-
     if isinstance(error, UserError):
         return one_line(str(error))
     if (missing := optional_dependency(error)) is not None:

@@ -36,7 +36,7 @@ from torch import nn
 from torch.utils.data import Dataset
 from tqdm import tqdm
 
-from mestereo.apps.errors import UserError, reporting_user_errors, user_input
+from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import (
     choice,
     open_dataset,
@@ -45,8 +45,11 @@ from mestereo.apps.io import (
     write_agreement_pictures,
     write_scene_pictures,
 )
-from mestereo.apps.scene import build_method, build_reference, is_reference, run_reference, run_scene
-from mestereo.apps.scoring import (
+from mestereo.apps.sweep import collect
+from mestereo.config import config_dir
+from mestereo.errors import UserError, user_input
+from mestereo.evaluation.scene import build_method, build_reference, is_reference, run_reference, run_scene
+from mestereo.evaluation.scoring import (
     agreement_row,
     consistent_reference,
     has_ground_truth,
@@ -55,8 +58,7 @@ from mestereo.apps.scoring import (
     scene_share_rows,
     summarize,
 )
-from mestereo.apps.sweep import collect
-from mestereo.apps.tables import (
+from mestereo.evaluation.tables import (
     AGREEMENT_COLUMNS,
     SCENE_COLUMNS,
     SHARE,
@@ -70,7 +72,6 @@ from mestereo.apps.tables import (
     results_markdown,
     write_csv,
 )
-from mestereo.config import config_dir
 
 
 def share_table(rows: list[dict[str, object]]) -> str:

@@ -20,10 +20,12 @@ from tqdm import tqdm
 
 from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import output_dir
-from mestereo.apps.tables import write_csv
 from mestereo.config import config_dir
+from mestereo.data import ProceduralStereo
+from mestereo.evaluation.tables import write_csv
 from mestereo.fusion.disparity_fusion import DisparityFusion
 from mestereo.fusion.fit import FusionSample, fit_fusion, fusion_error
+from mestereo.pipeline import StereoFusionPipeline
 
 EXPONENTS = ("contrast", "exposure", "consistency", "snr", "confidence")
 
@@ -45,9 +47,6 @@ def scene_settings(cfg: DictConfig, index: int) -> dict:
 
 def make_samples(cfg: DictConfig, backend: torch.nn.Module, first: int, count: int, desc: str) -> list[FusionSample]:
     """Render ``count`` scenes from seed ``fit.seed + first`` and match every exposure with ``backend``."""
-    from mestereo.data import ProceduralStereo
-    from mestereo.pipeline import StereoFusionPipeline
-
     pipe = StereoFusionPipeline(backend, DisparityFusion())
     samples = []
     for i in tqdm(range(first, first + count), desc=desc, unit="scene"):

@@ -25,7 +25,7 @@ import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from mestereo.apps.errors import reporting_user_errors, user_input
+from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import (
     choice,
     open_dataset,
@@ -35,10 +35,12 @@ from mestereo.apps.io import (
     write_radiance,
     write_scene_pictures,
 )
-from mestereo.apps.scene import SceneResult, build_method, hdr_config, run_scene, with_radiance
 from mestereo.apps.tiling import fit_to_memory
 from mestereo.config import config_dir
 from mestereo.data.calib import check_depth_range
+from mestereo.errors import user_input
+from mestereo.evaluation.scene import SceneResult, build_method, hdr_config, run_scene, with_radiance
+from mestereo.geometry import disparity_to_depth, disparity_to_points, write_ply
 
 
 def camera(calib: Mapping[str, object]) -> dict[str, object]:
@@ -56,12 +58,10 @@ def write_outputs(
 ) -> list[Path]:
     """Every output of one scene; returns the files written.
 
-    With ``result.radiance`` (:func:`~mestereo.apps.scene.with_radiance`) also ``fused_radiance.hdr``,
+    With ``result.radiance`` (:func:`~mestereo.evaluation.scene.with_radiance`) also ``fused_radiance.hdr``,
     ``.exr`` (``exr``: ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``,
     and with ``ply_hdr_colors`` the point cloud carries the radiance as float colours.
     """
-    from mestereo.geometry import disparity_to_depth, disparity_to_points, write_ply
-
     if result.calib is not None:
         with user_input(f"scene {result.name}"):
             check_depth_range(result.fused, result.calib, "calibration")

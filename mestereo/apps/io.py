@@ -7,23 +7,23 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import Dataset
 
-from mestereo.apps import visualize as vis
-from mestereo.apps.errors import UserError, user_input
-from mestereo.apps.scene import SceneResult
+from mestereo.apps.rundir import check_writable
+from mestereo.data.pfm import write_pfm
+from mestereo.errors import UserError, user_input
+from mestereo.evaluation import visualize as vis
+from mestereo.evaluation.scene import SceneResult
+from mestereo.hdr import save_radiance, tonemap_reinhard
 
 
 def output_dir() -> Path:
     """The running Hydra job's output folder (``hydra.run.dir``, or the job's folder in a multirun).
 
     A :class:`UserError` when the folder holds another run's results (see :mod:`mestereo.apps.rundir`)."""
-    from hydra.core.hydra_config import HydraConfig
-
-    from mestereo.apps.rundir import check_writable
-
     folder = Path(HydraConfig.get().runtime.output_dir)
     check_writable(folder)
     return folder
@@ -44,8 +44,6 @@ def open_dataset(cfg: DictConfig) -> Dataset:
 
 def choice(group: str) -> str:
     """The option chosen for config group ``group`` in the running job (e.g. ``fusion`` -> ``fixed``)."""
-    from hydra.core.hydra_config import HydraConfig
-
     return str(HydraConfig.get().runtime.choices.get(group, "?"))
 
 
@@ -57,8 +55,6 @@ def scene_folder(index: int, name: str) -> str:
 def write_map_pfm(path: str | Path, values: torch.Tensor) -> Path:
     """A disparity or depth map ``(1, H, W)`` as a grey PFM; holes (NaN) are stored as ``inf``, the
     Middlebury files' "unknown"."""
-    from mestereo.data.pfm import write_pfm
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     v = values.detach().to("cpu", torch.float32)[0].numpy()
@@ -71,7 +67,7 @@ def write_scene_pictures(
 ) -> list[Path]:
     """Colour-mapped disparities (one scale: the ground truth's, else the fused map's), weight maps,
     the fused image and an overview grid of them all, with the Reinhard tone-mapped radiance beside the
-    Mertens fusion when ``result.radiance`` is set (:func:`~mestereo.apps.scene.with_radiance`). Returns
+    Mertens fusion when ``result.radiance`` is set (:func:`~mestereo.evaluation.scene.with_radiance`). Returns
     the files written."""
     folder = Path(folder)
     spread = 0.0 if result.gt is not None else 1.0  # the fused map's outliers should not set the scale
@@ -91,8 +87,6 @@ def write_scene_pictures(
     written.append(vis.write_png(folder / "fused_image.png", image))
     last_row = [("fused image (Mertens)", image)]
     if result.radiance is not None:
-        from mestereo.hdr import tonemap_reinhard
-
         last_row.append(("HDR radiance (Reinhard)", vis.rgb(tonemap_reinhard(result.radiance[None].float())[0])))
     last_row.append(("fused disparity", fused))
     if result.gt is not None:
@@ -112,8 +106,6 @@ def write_radiance(folder: str | Path, result: SceneResult, exr: bool | None = N
     """The left view's radiance map, when ``result`` has one: ``fused_radiance.hdr``, ``.exr`` (``exr``:
     ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``
     (:func:`~mestereo.hdr.save_radiance`). Returns the files written."""
-    from mestereo.hdr import save_radiance
-
     if result.radiance is None:
         return []
     try:

@@ -21,6 +21,8 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
+from mestereo.errors import UserError
+
 #: What Hydra itself writes into a run folder before the job starts.
 HYDRA_FILES = (".hydra",)
 
@@ -104,8 +106,6 @@ class RunFolders(Callback):
 
 def check_writable(folder: str | Path) -> None:
     """Raise the callback's refusal for ``folder`` (an absolute output folder), if it gave one."""
-    from mestereo.apps.errors import UserError
-
     why = _refused.get(os.path.abspath(folder))
     if why is not None:
         raise UserError(why)

@@ -16,8 +16,8 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from mestereo.apps.errors import UserError
-from mestereo.apps.tables import (
+from mestereo.errors import UserError
+from mestereo.evaluation.tables import (
     METRIC_COLUMNS,
     SHARE,
     SUMMARY_COLUMNS,

@@ -16,10 +16,15 @@ matchers such as SGBM whose search range depends on the image width.
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import torch
 from torch import nn
+
+from mestereo.errors import UserError
+from mestereo.pipeline import StereoFusionPipeline
+from mestereo.stereo.sgbm import SGBMStereo
 
 #: Peak bytes per pixel and exposure of ``mestereo infer`` with a backend (peak resident memory of the
 #: whole command, measured by benchmarks/test_memory_bench.py at 1000x1500 with three exposures);
@@ -135,8 +140,6 @@ def return_freed_memory() -> bool:
     A fixed threshold of 1 MiB keeps it at one window's (measured: 0.22 GB instead of 0.54 GB for the
     network on a 1000 x 1500 stack in 0.5 Mpx windows).
     """
-    import ctypes
-
     try:
         return bool(ctypes.CDLL(None).mallopt(_MMAP_THRESHOLD, _ONE_MIB))
     except (AttributeError, OSError):
@@ -161,12 +164,8 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
     """``pipeline`` as it is when the item's images fit ``settings.max_megapixels`` (or it is null), else
     with its backend in tiles (``settings.tile``: SGBM in full-width strips with :data:`STRIP_OVERLAP` rows
     of overlap, any other backend in tiles of ``settings.tile_overlap`` pixels of overlap); a
-    :class:`~mestereo.apps.errors.UserError` with the
+    :class:`~mestereo.errors.UserError` with the
     estimated peak memory and the way out when tiling is off."""
-    from mestereo.apps.errors import UserError
-    from mestereo.pipeline import StereoFusionPipeline
-    from mestereo.stereo.sgbm import SGBMStereo
-
     limit = settings.get("max_megapixels")
     n, _, _, h, w = item["stereo"].shape
     if limit is None or h * w <= float(limit) * 1e6:

@@ -20,15 +20,15 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from mestereo.apps.errors import reporting_user_errors, user_input
+from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import output_dir
 from mestereo.config import config_dir
+from mestereo.errors import user_input
+from mestereo.training.loop import train
 
 
 def run(cfg: DictConfig) -> dict:
     """Train as ``cfg`` says into the job's output folder; returns the run's summary."""
-    from mestereo.training.loop import train
-
     with user_input("train"):
         if int(cfg.train.max_steps) < 1:
             raise ValueError(f"train.max_steps={cfg.train.max_steps}: give a number of steps >= 1")

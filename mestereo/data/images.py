@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from skimage import io
 
 from mestereo.data.errors import DataFileError, MissingDataError, problem
 
@@ -14,8 +15,6 @@ IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".ppm", ".
 
 
 def _imread(path: Path) -> np.ndarray:
-    from skimage import io
-
     if not path.is_file():
         raise MissingDataError(problem(path, "missing image file"))
     try:

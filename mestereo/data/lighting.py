@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import kornia
 import torch
 import torch.nn.functional as F
 
@@ -140,8 +141,6 @@ def fill_disparity(disparity: torch.Tensor) -> torch.Tensor:
         >>> fill_disparity(d).isnan().any().item(), round(fill_disparity(d)[0, 0, 3, 3].item(), 4)
         (False, 5.0)
     """
-    import kornia
-
     valid = torch.isfinite(disparity)
     if valid.all():
         return disparity

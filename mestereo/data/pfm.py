@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from mestereo.data.errors import DataFileError, MissingDataError, problem
 
@@ -99,8 +100,6 @@ def read_disparity_pfm(path: str | Path, size: tuple[int, int] | None = None):
 
     ``size`` = ``(H, W)`` of the images it belongs to; a map of another shape is an error naming the file.
     """
-    import torch
-
     disparity = read_pfm(path)
     if disparity.ndim != 2 or (size is not None and disparity.shape != tuple(size)):
         expected = "a grey (H, W) map" if size is None else f"a grey {tuple(size)} map like the images"

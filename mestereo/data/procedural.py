@@ -34,8 +34,10 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from functools import lru_cache
 
+import kornia
 import torch
 import torch.nn.functional as F
+from skimage import data
 from torch.utils.data import Dataset
 
 from mestereo.data.stack import ExposureSettings
@@ -80,9 +82,6 @@ def texture_bank() -> torch.Tensor:
     Photographs keep their colour; grey textures are stored grey and tinted per layer at render time.
     Each is scaled to a mean of :data:`ALBEDO`.
     """
-    import kornia
-    from skimage import data
-
     textures = []
     for name in PHOTO_TEXTURES + GREY_TEXTURES:
         image = torch.from_numpy(getattr(data, name)()).float() / 255.0

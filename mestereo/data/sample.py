@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import torch
+from skimage import data
 from torch.utils.data import Dataset
 
 from mestereo.data.calib import scale_calib
@@ -52,8 +53,6 @@ def motorcycle_calib() -> dict:
 
 def motorcycle_pair() -> tuple[torch.Tensor, torch.Tensor]:
     """The shipped pair ``(2, 3, 500, 741)`` float32 in [0, 1] and its disparity ``(1, 500, 741)``, NaN unknown."""
-    from skimage import data
-
     left, right, disparity = data.stereo_motorcycle()
     pair = torch.from_numpy(np.stack([left, right])).permute(0, 3, 1, 2).float() / 255.0
     disparity = torch.from_numpy(np.where(np.isfinite(disparity), disparity, np.nan).astype(np.float32))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from PIL import Image
 
 from mestereo.hdr.calibrate import calibrate_debevec
 from mestereo.hdr.exr import have_openexr, write_exr
@@ -72,8 +73,6 @@ def save_radiance(folder: str | Path, radiance: torch.Tensor, stem: str = STEM, 
 
     Returns the paths written. ``exr=True`` without the package raises an ``ImportError`` saying how to install it.
     """
-    from PIL import Image
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = [write_hdr(folder / f"{stem}.hdr", radiance)]

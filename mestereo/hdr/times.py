@@ -12,6 +12,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import torch
+from PIL import Image
 
 EXIF_IFD = 0x8769
 EXPOSURE_TIME, F_NUMBER, ISO_SPEED = 0x829A, 0x829D, 0x8827
@@ -23,8 +24,6 @@ def exif_exposure(path: str | Path) -> dict | None:
 
     ``f_number`` and ``iso`` are ``None`` when the file does not give them.
     """
-    from PIL import Image
-
     with Image.open(path) as image:
         exif = image.getexif()
     tags = dict(exif.get_ifd(EXIF_IFD)) if exif else {}

@@ -1,13 +1,23 @@
 """Read state dicts from ``.pt`` / ``.pth`` (``torch.load(weights_only=True)``) or ``.safetensors`` files and
-load them strictly, with an error that says exactly which keys and shapes do not fit."""
+load them strictly, with an error that says exactly which keys and shapes do not fit.
+
+Run folders of ``mestereo train`` are read here too, so that loading a run's weights needs no training
+code: ``checkpoints/latest.json`` names the newest ``step_*.safetensors`` / ``step_*.state.pt`` pair with
+the SHA-256 of every kept file; :func:`latest` finds the newest pair whose sums match.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
+import warnings
 from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
 
 import torch
+from safetensors import safe_open
+from safetensors.torch import load_file
 from torch import nn
 
 TORCH_SUFFIXES = (".pt", ".pth", ".ckpt", ".bin")
@@ -29,8 +39,6 @@ def read_state_dict(path: str | PathLike) -> dict[str, torch.Tensor]:
         raise FileNotFoundError(f"checkpoint file not found: {path}")
     suffix = path.suffix.lower()
     if suffix in SAFETENSORS_SUFFIXES:
-        from safetensors.torch import load_file
-
         try:
             state = load_file(str(path), device="cpu")
         except Exception as err:  # safetensors raises its own error types for corrupt headers
@@ -96,3 +104,89 @@ def load_state_dict_strict(
 def _listing(items: list[str], limit: int = 20) -> str:
     shown = ", ".join(items[:limit])
     return shown if len(items) <= limit else f"{shown}, ... ({len(items) - limit} more)"
+
+
+FOLDER = "checkpoints"
+LATEST = "latest.json"
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint that was made with another configuration than the run that loads it."""
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be read (truncated, empty, damaged, not a checkpoint)."""
+
+
+def sha256(path: Path) -> str:
+    """The SHA-256 of a file, in hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _read_pointer(pointer: Path) -> dict:
+    try:
+        info = json.loads(pointer.read_text())
+        int(info["step"]), str(info["weights"]), str(info["state"])
+    except (ValueError, KeyError, TypeError) as error:
+        raise CheckpointError(f"{pointer}: not a checkpoint pointer ({type(error).__name__}: {error}); "
+                              "it should name the newest step_*.safetensors and step_*.state.pt") from None
+    return info
+
+
+def _damage(folder: Path, names: tuple[str, str], sums: Mapping[str, str]) -> str | None:
+    """Why a checkpoint's files cannot be trusted, or ``None`` when they match their recorded sums."""
+    for name in names:
+        path = folder / name
+        if not path.is_file():
+            return f"{path} is missing"
+        if path.stat().st_size == 0:
+            return f"{path} is empty"
+        if name in sums and sha256(path) != sums[name]:
+            return f"{path} does not match its SHA-256 in {LATEST} (truncated or damaged)"
+    return None
+
+
+def latest(run_dir: str | Path) -> tuple[Path, Path, int]:
+    """The newest complete checkpoint of a run folder: ``(weights, state, step)``.
+
+    Raises:
+        FileNotFoundError: the folder has no checkpoint.
+    """
+    folder = Path(run_dir) / FOLDER
+    pointer = folder / LATEST
+    if not pointer.is_file():
+        raise FileNotFoundError(f"{run_dir}: no checkpoint to resume from ({FOLDER}/{LATEST} is missing)")
+    info = _read_pointer(pointer)
+    sums = info.get("sha256") or {}
+    newest = (str(info["weights"]), str(info["state"]))
+    damage = _damage(folder, newest, sums)
+    if damage is None:
+        return folder / newest[0], folder / newest[1], int(info["step"])
+    # the newest is damaged: the previous complete checkpoint whose sums still match
+    for weights in sorted((n for n in sums if n.endswith(".safetensors") and n != newest[0]), reverse=True):
+        pair = (weights, weights[: -len(".safetensors")] + ".state.pt")
+        if pair[1] in sums and _damage(folder, pair, sums) is None:
+            step = int(weights[len("step_"): -len(".safetensors")])
+            warnings.warn(f"{damage}: resuming from the previous checkpoint, step {step}", stacklevel=2)
+            return folder / pair[0], folder / pair[1], step
+    raise CheckpointError(f"{damage}, and no earlier complete checkpoint is left")
+
+
+def read_identity(weights: str | Path) -> dict:
+    """The config identity stored in a checkpoint's safetensors metadata."""
+    try:
+        with safe_open(str(weights), framework="pt") as f:
+            meta = f.metadata() or {}
+    except Exception as error:  # safetensors' own error type on a truncated or foreign file
+        raise CheckpointError(f"{weights}: not a readable safetensors file ({one_line(error)})") from None
+    if "identity" not in meta:
+        raise CheckpointMismatch(f"{weights}: not a mestereo training checkpoint (no config in its metadata)")
+    return json.loads(meta["identity"])
+
+
+def one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())[:200] or type(error).__name__

@@ -17,6 +17,7 @@ from mestereo.models.guidance import drop_hints
 from mestereo.models.matching_head import MatchingHead
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
 from mestereo.models.padding import crop_to, pad_to_multiple
+from mestereo.stereo.sgbm import SGBMStereo
 
 ENCODER_INPUTS = ("clues", "rgb", "rgb_clues")
 
@@ -132,8 +133,6 @@ class Du2CNN(nn.Module):
         if guidance is not None:
             if matching is None:
                 raise ValueError("guidance needs a matching head (the hints shape its cost volume)")
-            from mestereo.stereo.sgbm import SGBMStereo
-
             options = dict(guidance)
             self.hint_matcher = SGBMStereo(**dict(options.pop("sgbm", None) or {}))
             self.hint_keep = tuple(float(k) for k in options.pop("keep", (0.5, 0.8)))

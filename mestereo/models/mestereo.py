@@ -6,7 +6,9 @@ from typing import Any
 
 from torch import nn
 
+from mestereo.fusion.disparity_fusion import DisparityFusion
 from mestereo.models.du2cnn import Du2CNN
+from mestereo.models.pretrained import pretrained_du2cnn
 from mestereo.pipeline import StereoFusionPipeline
 
 
@@ -44,8 +46,6 @@ class MEStereoDu2CNN(StereoFusionPipeline):
         if du2cnn is None:
             du2cnn = Du2CNN(**du2cnn_kwargs)
         if fusion is None:
-            from mestereo.fusion.disparity_fusion import DisparityFusion
-
             fusion = DisparityFusion()
         super().__init__(du2cnn, fusion)
 
@@ -66,9 +66,7 @@ class MEStereoDu2CNN(StereoFusionPipeline):
             >>> MEStereoDu2CNN.pretrained()(torch.rand(1, 3, 2, 3, 48, 64)).shape
             torch.Size([1, 1, 48, 64])
         """
-        from mestereo.models.pretrained import pretrained_mestereo
-
-        return pretrained_mestereo(fusion, weights, scale, width)
+        return cls(du2cnn=pretrained_du2cnn(weights, scale, width), fusion=fusion).eval()
 
     @property
     def du2cnn(self) -> Du2CNN:

@@ -18,7 +18,7 @@ import torch.nn.functional as F
 from hydra.utils import instantiate
 from torch import nn
 
-from mestereo.models.checkpoint import load_state_dict_strict, read_state_dict
+from mestereo.models.checkpoint import latest, load_state_dict_strict, read_identity, read_state_dict
 from mestereo.models.du2cnn import Du2CNN
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
@@ -167,25 +167,8 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
 def _from_run(folder: Path) -> tuple[dict, dict[str, torch.Tensor], str]:
     """The Du2CNN of a training run's latest checkpoint: its config, its tensors (the pipeline's
     ``backend.*``), and a name for errors."""
-    from mestereo.training.checkpoint import latest, read_identity
-
     weights, _, step = latest(folder)
     du2cnn = read_identity(weights)["model"]["du2cnn"]
     prefix = "backend."
     state = {k[len(prefix):]: v for k, v in read_state_dict(weights).items() if k.startswith(prefix)}
     return {"du2cnn": du2cnn}, state, f"{weights} (step {step})"
-
-
-def pretrained_mestereo(fusion: nn.Module | None = None, weights: str | PathLike | None = None,
-                        scale: float | None = None, width: int | None = None):
-    """:class:`~mestereo.MEStereoDu2CNN` with the trained backend (see :func:`pretrained_du2cnn`) and
-    ``fusion`` (default: the paper's fixed :class:`~mestereo.DisparityFusion`).
-
-    Example:
-        >>> model = pretrained_mestereo()
-        >>> model(torch.rand(1, 3, 2, 3, 48, 64)).shape
-        torch.Size([1, 1, 48, 64])
-    """
-    from mestereo.models.mestereo import MEStereoDu2CNN
-
-    return MEStereoDu2CNN(du2cnn=pretrained_du2cnn(weights, scale, width), fusion=fusion).eval()

@@ -13,31 +13,29 @@ broken file.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import random
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from safetensors.torch import save_file
 from torch import nn
 
-from mestereo.models.checkpoint import load_state_dict_strict
-
-FOLDER = "checkpoints"
-LATEST = "latest.json"
-
-
-class CheckpointMismatch(ValueError):
-    """A checkpoint that was made with another configuration than the run that loads it."""
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file that cannot be read (truncated, empty, damaged, not a checkpoint)."""
+from mestereo.models.checkpoint import (
+    FOLDER,
+    LATEST,
+    CheckpointError,
+    CheckpointMismatch,
+    load_state_dict_strict,
+    one_line,
+    read_identity,
+    read_state_dict,
+    sha256,
+)
 
 
 def atomic_write(path: Path, write) -> None:
@@ -105,8 +103,6 @@ def save(run_dir: str | Path, step: int, model: nn.Module, state: Mapping[str, A
             when the checkpoint is loaded.
         keep: how many checkpoints to keep (older ones are deleted once the new one is in place).
     """
-    from safetensors.torch import save_file
-
     folder = Path(run_dir) / FOLDER
     name = step_name(step)
     tensors = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
@@ -130,83 +126,11 @@ def save(run_dir: str | Path, step: int, model: nn.Module, state: Mapping[str, A
     return folder / f"{name}.safetensors"
 
 
-def sha256(path: Path) -> str:
-    """The SHA-256 of a file, in hex."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _previous_sums(folder: Path) -> dict[str, str]:
     try:
         return dict(json.loads((folder / LATEST).read_text()).get("sha256", {}))
     except (OSError, ValueError, AttributeError):
         return {}
-
-
-def _read_pointer(pointer: Path) -> dict:
-    try:
-        info = json.loads(pointer.read_text())
-        int(info["step"]), str(info["weights"]), str(info["state"])
-    except (ValueError, KeyError, TypeError) as error:
-        raise CheckpointError(f"{pointer}: not a checkpoint pointer ({type(error).__name__}: {error}); "
-                              "it should name the newest step_*.safetensors and step_*.state.pt") from None
-    return info
-
-
-def _damage(folder: Path, names: tuple[str, str], sums: Mapping[str, str]) -> str | None:
-    """Why a checkpoint's files cannot be trusted, or ``None`` when they match their recorded sums."""
-    for name in names:
-        path = folder / name
-        if not path.is_file():
-            return f"{path} is missing"
-        if path.stat().st_size == 0:
-            return f"{path} is empty"
-        if name in sums and sha256(path) != sums[name]:
-            return f"{path} does not match its SHA-256 in {LATEST} (truncated or damaged)"
-    return None
-
-
-def latest(run_dir: str | Path) -> tuple[Path, Path, int]:
-    """The newest complete checkpoint of a run folder: ``(weights, state, step)``.
-
-    Raises:
-        FileNotFoundError: the folder has no checkpoint.
-    """
-    folder = Path(run_dir) / FOLDER
-    pointer = folder / LATEST
-    if not pointer.is_file():
-        raise FileNotFoundError(f"{run_dir}: no checkpoint to resume from ({FOLDER}/{LATEST} is missing)")
-    info = _read_pointer(pointer)
-    sums = info.get("sha256") or {}
-    newest = (str(info["weights"]), str(info["state"]))
-    damage = _damage(folder, newest, sums)
-    if damage is None:
-        return folder / newest[0], folder / newest[1], int(info["step"])
-    # the newest is damaged: the previous complete checkpoint whose sums still match
-    for weights in sorted((n for n in sums if n.endswith(".safetensors") and n != newest[0]), reverse=True):
-        pair = (weights, weights[: -len(".safetensors")] + ".state.pt")
-        if pair[1] in sums and _damage(folder, pair, sums) is None:
-            step = int(weights[len("step_"): -len(".safetensors")])
-            warnings.warn(f"{damage}: resuming from the previous checkpoint, step {step}", stacklevel=2)
-            return folder / pair[0], folder / pair[1], step
-    raise CheckpointError(f"{damage}, and no earlier complete checkpoint is left")
-
-
-def read_identity(weights: str | Path) -> dict:
-    """The config identity stored in a checkpoint's safetensors metadata."""
-    from safetensors import safe_open
-
-    try:
-        with safe_open(str(weights), framework="pt") as f:
-            meta = f.metadata() or {}
-    except Exception as error:  # safetensors' own error type on a truncated or foreign file
-        raise CheckpointError(f"{weights}: not a readable safetensors file ({one_line(error)})") from None
-    if "identity" not in meta:
-        raise CheckpointMismatch(f"{weights}: not a mestereo training checkpoint (no config in its metadata)")
-    return json.loads(meta["identity"])
 
 
 def check_identity(weights: str | Path, identity: Mapping) -> None:
@@ -222,8 +146,6 @@ def check_identity(weights: str | Path, identity: Mapping) -> None:
 def load(weights: str | Path, state_file: str | Path, model: nn.Module, identity: Mapping) -> dict[str, Any]:
     """Check the checkpoint's config against ``identity`` (nothing is loaded when it differs), load the
     weights strictly into ``model`` and return the training state (RNG states not yet applied)."""
-    from mestereo.models.checkpoint import read_state_dict
-
     check_identity(weights, identity)
     try:
         state = torch.load(state_file, map_location="cpu", weights_only=True)
@@ -231,7 +153,3 @@ def load(weights: str | Path, state_file: str | Path, model: nn.Module, identity
         raise CheckpointError(f"{state_file}: not a readable training state ({one_line(error)})") from None
     load_state_dict_strict(model, read_state_dict(weights), source=str(weights))
     return state
-
-
-def one_line(error: BaseException) -> str:
-    return " ".join(str(error).split())[:200] or type(error).__name__

@@ -11,6 +11,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
+
+from mestereo.evaluation import visualize as vis
 
 
 def read_metrics(path: str | Path) -> dict[str, list[float]]:
@@ -34,8 +37,6 @@ def smooth(values: Sequence[float], window: int) -> np.ndarray:
 def learning_curve(metrics_csv: str | Path, out: str | Path, keys: Sequence[str] = ("loss", "epe"),
                    size: tuple[int, int] = (720, 420)) -> Path:
     """A PNG of ``keys`` against the step (log scale, raw in light colours, smoothed in strong ones)."""
-    from PIL import Image, ImageDraw
-
     columns = read_metrics(metrics_csv)
     steps = np.asarray(columns.get("step", []), dtype=np.float64)
     width, height = size
@@ -82,6 +83,4 @@ def learning_curve(metrics_csv: str | Path, out: str | Path, keys: Sequence[str]
 
 def prediction_grid(rows: Sequence[Sequence[tuple[str, np.ndarray]]], out: str | Path) -> Path:
     """A PNG grid of labelled RGB uint8 tiles (the apps' overview layout)."""
-    from mestereo.apps import visualize as vis
-
     return vis.write_png(out, vis.grid(rows, tile_width=320))

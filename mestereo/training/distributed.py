@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import torch
 import torch.distributed as dist
 from torch import nn
+from torch.distributed.nn.functional import all_reduce
 from torch.utils.data import DistributedSampler, Sampler
 
 
@@ -112,8 +113,6 @@ class GlobalBatchNorm(nn.BatchNorm2d):
 
 def _all_reduce(x: torch.Tensor) -> torch.Tensor:
     """Differentiable sum over the processes (its backward sums the gradients over the processes too)."""
-    from torch.distributed.nn.functional import all_reduce
-
     with warnings.catch_warnings():
         # deprecated in favour of a functional collective that has no backward; this one has
         warnings.simplefilter("ignore", FutureWarning)

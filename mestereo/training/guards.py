@@ -14,10 +14,10 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
+from mestereo.errors import UserError
+
 
 def _user_error(message: str) -> Exception:
-    from mestereo.apps.errors import UserError
-
     return UserError(message)
 
 

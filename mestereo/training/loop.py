@@ -25,13 +25,22 @@ from typing import Any
 
 import numpy as np
 import torch
+from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from safetensors.torch import save_file
 from torch import nn
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from mestereo.errors import UserError
+from mestereo.evaluation import visualize as vis
+from mestereo.evaluation.scene import run_scene
+from mestereo.evaluation.scoring import scene_rows, summarize
+from mestereo.evaluation.tables import SUMMARY_COLUMNS, results_markdown, write_csv
 from mestereo.losses import DisparityLoss, sequence_loss
+from mestereo.models.checkpoint import latest
+from mestereo.models.pretrained import config_path_for
 from mestereo.training import checkpoint as ckpt
 from mestereo.training import history
 from mestereo.training.augment import AugmentedStereo, collate
@@ -157,15 +166,13 @@ def trainable(module: nn.Module) -> list[nn.Parameter]:
 
 def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any] | None, Path | None]:
     """Load ``train.resume`` (a run folder) into ``model``; returns the training state and the folder."""
-    from mestereo.apps.errors import UserError
-
     if not cfg.train.resume:
         return None, None
     folder = Path(str(cfg.train.resume)).expanduser().resolve()
     try:
         with warnings.catch_warnings(record=True) as notes:
             warnings.simplefilter("always")
-            weights, state_file, step = ckpt.latest(folder)
+            weights, state_file, step = latest(folder)
         for note in notes:  # a damaged newest checkpoint: one line on the fallback
             log(f"warning: {note.message}")
         state = ckpt.load(weights, state_file, model, identity_of(cfg))
@@ -357,8 +364,6 @@ def validation_set(cfg: DictConfig) -> AugmentedStereo:
 def validate(cfg: DictConfig, model: nn.Module, run_dir: Path, device: torch.device) -> dict[str, float]:
     """EPE / bad-3 of the fused output on ``train.validation.count`` held-out items, their picture in
     ``validation.png`` and the numbers in ``validation.json``."""
-    from mestereo.apps import visualize as vis
-
     count = int(cfg.train.validation.count)
     if count < 1:
         return {}
@@ -389,10 +394,6 @@ def validate(cfg: DictConfig, model: nn.Module, run_dir: Path, device: torch.dev
 def evaluate(cfg: DictConfig, model: nn.Module, run_dir: Path) -> Path:
     """The trained pipeline on ``train.eval_data`` as ``mestereo evaluate`` scores it: ``summary.csv``
     and ``summary.md`` in the run folder (so that ``mestereo evaluate collect=<sweep>`` gathers runs)."""
-    from mestereo.apps.scene import run_scene
-    from mestereo.apps.scoring import scene_rows, summarize
-    from mestereo.apps.tables import SUMMARY_COLUMNS, results_markdown, write_csv
-
     dataset = instantiate(cfg.train.eval_data.dataset)
     image_fusion = instantiate(cfg.image_fusion).eval()
     was_training = model.training
@@ -411,8 +412,6 @@ def evaluate(cfg: DictConfig, model: nn.Module, run_dir: Path) -> Path:
 
 def command_line() -> str | None:
     """``mestereo train <overrides>`` of the running Hydra job (``None`` outside one)."""
-    from hydra.core.hydra_config import HydraConfig
-
     if not HydraConfig.initialized():
         return None
     return "mestereo train " + " ".join(HydraConfig.get().overrides.task)
@@ -423,11 +422,6 @@ def export_backend(cfg: DictConfig, model: nn.Module, path: str | os.PathLike, s
     """Write the trained Du2CNN (the pipeline's backend) as a safetensors file and, beside it, a JSON
     with its config, the training config, the command that reproduces it and, from ``run_dir``, every
     chunk of the run (commands, steps, times, machines: :mod:`mestereo.training.history`)."""
-    from hydra.core.hydra_config import HydraConfig
-    from safetensors.torch import save_file
-
-    from mestereo.models.pretrained import config_path_for
-
     path = Path(path).expanduser()
     if not path.is_absolute():
         path = Path(HydraConfig.get().runtime.cwd) / path

@@ -6,8 +6,8 @@ import pytest
 from app_helpers import assert_user_error, run_app, write_middlebury_scene
 from skimage import io as skio
 
-from mestereo.apps.tables import SCENE_COLUMNS, SUMMARY_COLUMNS, read_csv
 from mestereo.config import compose
+from mestereo.evaluation.tables import SCENE_COLUMNS, SUMMARY_COLUMNS, read_csv
 
 METHODS = ["EV -2", "EV +0", "EV +2", "fused", "oracle"]
 

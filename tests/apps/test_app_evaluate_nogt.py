@@ -7,8 +7,8 @@ import pytest
 from app_helpers import assert_user_error, run_app, tiny_motorcycle
 from skimage import io as skio
 
-from mestereo.apps.tables import AGREEMENT_COLUMNS, read_csv
 from mestereo.data import OakDPairs
+from mestereo.evaluation.tables import AGREEMENT_COLUMNS, read_csv
 from mestereo.metrics import lr_consistent
 from mestereo.stereo import SGBMStereo
 

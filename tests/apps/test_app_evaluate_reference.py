@@ -6,10 +6,10 @@ import pytest
 import torch
 from app_helpers import run_app
 
-from mestereo.apps.scene import SceneResult, is_reference
-from mestereo.apps.scoring import scene_rows
-from mestereo.apps.tables import read_csv
 from mestereo.config import compose
+from mestereo.evaluation.scene import SceneResult, is_reference
+from mestereo.evaluation.scoring import scene_rows
+from mestereo.evaluation.tables import read_csv
 
 NAN = math.nan
 

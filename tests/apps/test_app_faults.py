@@ -18,8 +18,8 @@ from app_helpers import (
     write_exposure_folder,
 )
 
-from mestereo.apps.tables import read_csv
 from mestereo.data.pfm import read_pfm, write_pfm
+from mestereo.evaluation.tables import read_csv
 
 FAST = ("backend=sgbm",)  # the folder and calibration cases do not depend on the matcher
 
@@ -158,7 +158,7 @@ def test_sigint_during_evaluate_counts_the_scenes_on_disk_and_the_rerun_continue
 
 
 def real_run(*args, **kwargs):
-    from mestereo.apps.scene import run_scene
+    from mestereo.evaluation.scene import run_scene
 
     return run_scene(*args, **kwargs)
 

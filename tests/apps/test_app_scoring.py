@@ -5,10 +5,10 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mestereo.apps.scene import SceneResult
-from mestereo.apps.scoring import oracle_disparity, scene_rows, share_of_oracle_gain, summarize
 from mestereo.apps.sweep import comparison_rows
-from mestereo.apps.tables import METRIC_COLUMNS, CsvLog, metric_table, read_csv
+from mestereo.evaluation.scene import SceneResult
+from mestereo.evaluation.scoring import oracle_disparity, scene_rows, share_of_oracle_gain, summarize
+from mestereo.evaluation.tables import METRIC_COLUMNS, CsvLog, metric_table, read_csv
 
 NAN = math.nan
 
@@ -82,7 +82,7 @@ def test_csv_log_has_every_row_on_disk_after_each_write(tmp_path):
 
 
 def test_metric_table_bolds_the_best_method_but_not_the_oracle():
-    from mestereo.apps.tables import STEREO_METRICS
+    from mestereo.evaluation.tables import STEREO_METRICS
 
     bad2 = next(m for m in STEREO_METRICS if m.key == "bad2")
     rows = [{"method": "EV -2", "kind": "exposure", "disp_bad2": 0.3},

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from mestereo.apps.sweep import collect
-from mestereo.apps.tables import SUMMARY_COLUMNS, write_csv
+from mestereo.evaluation.tables import SUMMARY_COLUMNS, write_csv
 
 GIVEN = ("method", "kind", "disp_bad2", "share_of_oracle_gain")
 

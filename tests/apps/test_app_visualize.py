@@ -1,7 +1,7 @@
 import numpy as np
 import torch
 
-from mestereo.apps import visualize as vis
+from mestereo.evaluation import visualize as vis
 
 
 def test_colour_map_runs_from_dark_blue_to_dark_red_and_shows_holes_black():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mestereo.apps import visualize as vis
+from mestereo.evaluation import visualize as vis
 
 
 @pytest.fixture

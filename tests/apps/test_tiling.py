@@ -9,8 +9,8 @@ from skimage import data
 from torch import nn
 
 from mestereo import DisparityFusion, StereoFusionPipeline
-from mestereo.apps.errors import UserError
 from mestereo.apps.tiling import TiledStereo, fit_to_memory, peak_bytes, tiled_core
+from mestereo.errors import UserError
 
 
 class Pointwise(nn.Module):

@@ -12,12 +12,12 @@ from omegaconf import OmegaConf
 from PIL import Image
 
 from mestereo.apps import cli
-from mestereo.apps.errors import UserError
 from mestereo.apps.io import write_scene_pictures
-from mestereo.apps.scene import SceneResult, exposure_times, hdr_config, with_radiance
-from mestereo.apps.visualize import rgb
 from mestereo.config import compose, config_dir
 from mestereo.data.pfm import read_pfm
+from mestereo.errors import UserError
+from mestereo.evaluation.scene import SceneResult, exposure_times, hdr_config, with_radiance
+from mestereo.evaluation.visualize import rgb
 from mestereo.hdr import calibrate_debevec, have_openexr, read_exr, tonemap_reinhard
 
 HEIGHT, WIDTH, SHIFT = 60, 96, 4

@@ -162,7 +162,7 @@ def test_learnable_response_stays_increasing_and_learns():
 
 
 def test_fit_response_learns_a_gamma_camera():
-    from mestereo.hdr.quality import fit_response
+    from mestereo.evaluation.radiance import fit_response
 
     stack, times = random_stack(32, 32, 4, seed=5)
     merge = fit_response(as_unit(stack)[0].mul(255).round().to(torch.uint8), torch.from_numpy(times),

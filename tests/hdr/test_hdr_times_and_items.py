@@ -3,8 +3,8 @@ import pytest
 import torch
 from PIL import Image
 
+from mestereo.evaluation.radiance import log_radiance_psnr
 from mestereo.hdr import capture_times, item_times, radiance_from_item, read_hdr, read_times_file, save_radiance
-from mestereo.hdr.quality import log_radiance_psnr
 from mestereo.hdr.times import EXIF_IFD, EXPOSURE_TIME, F_NUMBER, ISO_SPEED, exif_exposure
 
 

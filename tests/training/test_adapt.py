@@ -4,9 +4,9 @@ import pytest
 import torch
 from torch import nn
 
+from mestereo.evaluation.adapt import adapt_backend
 from mestereo.geometry.warp import warp_right_to_left
 from mestereo.losses import photometric_loss
-from mestereo.training.adapt import adapt_backend
 
 
 class Shift(nn.Module):
@@ -75,7 +75,7 @@ def test_bad_arguments():
 
 def test_the_apps_adapt_the_backend_only_when_asked():
     from mestereo import DisparityFusion
-    from mestereo.apps.scene import adapted, run_scene
+    from mestereo.evaluation.scene import adapted, run_scene
     from mestereo.pipeline import StereoFusionPipeline
 
     pipeline = StereoFusionPipeline(Shift(1.0), DisparityFusion()).eval()

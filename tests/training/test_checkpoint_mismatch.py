@@ -9,6 +9,7 @@ from hydra.utils import instantiate
 from train_helpers import TINY, run_train
 
 from mestereo.config import compose
+from mestereo.models.checkpoint import latest
 from mestereo.training import checkpoint as ckpt
 from mestereo.training.loop import identity_of
 
@@ -41,7 +42,7 @@ def test_mismatch_leaves_the_model_untouched(trained_run):
     cfg = compose([*model_overrides, "model.du2cnn.encoder.shared_weights=true"])
     model = instantiate(cfg.model)
     before = {k: v.clone() for k, v in model.state_dict().items()}
-    weights, state, _ = ckpt.latest(trained_run)
+    weights, state, _ = latest(trained_run)
     with pytest.raises(ckpt.CheckpointMismatch, match="model.du2cnn.encoder.shared_weights: checkpoint False"):
         ckpt.load(weights, state, model, identity_of(cfg))
     assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
@@ -51,7 +52,7 @@ def test_same_identity_but_different_tensors_lists_the_keys(trained_run, tmp_pat
     """A weights file whose config metadata was forged to match still fails on its keys, before loading."""
     from safetensors.torch import load_file, save_file
 
-    weights, state, _ = ckpt.latest(trained_run)
+    weights, state, _ = latest(trained_run)
     tensors = load_file(str(weights))
     dropped = sorted(tensors)[0]
     del tensors[dropped]

@@ -9,7 +9,7 @@ import pytest
 import torch
 from train_helpers import final_weights, train_subprocess
 
-from mestereo.training.checkpoint import latest
+from mestereo.models.checkpoint import latest
 from mestereo.training.history import read_chunks
 
 STEPS = 4

@@ -8,11 +8,11 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from mestereo import MEStereoDu2CNN
 from mestereo.models.pretrained import (
     DEFAULT_WEIGHTS,
     ScaledStereo,
     pretrained_du2cnn,
-    pretrained_mestereo,
     read_info,
 )
 
@@ -69,7 +69,7 @@ def test_fused_disparity_on_the_sample_is_finite_and_within_the_bound():
     from mestereo.metrics import depth_metrics
 
     stack, gt = half_size_sample()
-    model = pretrained_mestereo()
+    model = MEStereoDu2CNN.pretrained()
     with torch.inference_mode():
         fused = model(stack[None])
     assert fused.shape == (1, 1, *stack.shape[-2:]) and torch.isfinite(fused).all()
@@ -97,11 +97,10 @@ def test_weights_that_do_not_fit_are_refused(tmp_path):
 
 def test_classmethod_loads_the_shipped_weights():
     from mestereo import MEStereoDu2CNN
-    from mestereo.models.pretrained import pretrained_mestereo
 
-    a, b = MEStereoDu2CNN.pretrained(), pretrained_mestereo()
+    a, net = MEStereoDu2CNN.pretrained(), pretrained_du2cnn()
     assert isinstance(a, MEStereoDu2CNN) and not a.training
-    for (na, ta), (nb, tb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+    for (na, ta), (nb, tb) in zip(a.du2cnn.state_dict().items(), net.state_dict().items(), strict=True):
         assert na == nb and torch.equal(ta, tb)
 
 

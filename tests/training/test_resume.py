@@ -8,7 +8,7 @@ import signal
 import torch
 from train_helpers import TINY, final_weights, train_subprocess
 
-from mestereo.training.checkpoint import latest
+from mestereo.models.checkpoint import latest
 
 STEPS, HALF = 6, 3
 

@@ -9,7 +9,7 @@ from app_helpers import assert_user_error
 from PIL import Image
 from train_helpers import TINY, run_train
 
-from mestereo.training.checkpoint import latest, read_identity
+from mestereo.models.checkpoint import latest, read_identity
 
 
 def test_twenty_steps_write_checkpoint_curve_and_learn(tmp_path):

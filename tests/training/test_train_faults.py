@@ -17,6 +17,7 @@ import pytest
 from app_helpers import assert_user_error, write_exposure_folder
 from train_helpers import TINY, environment, run_train
 
+from mestereo.models.checkpoint import latest
 from mestereo.training import checkpoint as ckpt
 
 QUICK = [*TINY, "train.validation.count=0"]
@@ -72,13 +73,13 @@ def test_a_signal_finishes_the_step_writes_a_checkpoint_and_says_how_to_resume(t
     out, err = child.communicate(timeout=120)
     assert child.returncode == status, err[-3000:]
     steps = len(rows_of(run_dir))
-    _, _, saved = ckpt.latest(run_dir)
+    _, _, saved = latest(run_dir)
     assert saved == steps >= 2  # every step trained is in the checkpoint: nothing lost
     assert f"{name}: stopped after step {saved}, checkpoint written" in err
     assert f"train.resume={run_dir}" in err and "Traceback" not in err
     resumed = run_train(*QUICK, f"train.max_steps={saved + 1}", f"train.resume={run_dir}", f"hydra.run.dir={run_dir}")
     assert resumed.code == 0, resumed.err
-    assert ckpt.latest(run_dir)[2] == saved + 1
+    assert latest(run_dir)[2] == saved + 1
 
 
 @pytest.fixture(scope="module")

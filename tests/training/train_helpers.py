@@ -60,8 +60,7 @@ def torchrun(nproc: int, *args: str, timeout: float = 120) -> subprocess.Complet
 
 
 def final_weights(run_dir: Path) -> dict[str, torch.Tensor]:
-    from mestereo.models.checkpoint import read_state_dict
-    from mestereo.training.checkpoint import latest
+    from mestereo.models.checkpoint import latest, read_state_dict
 
     weights, _, _ = latest(run_dir)
     return read_state_dict(weights)

@@ -16,13 +16,12 @@ from tqdm import tqdm
 
 from mestereo.losses import photometric_loss
 from mestereo.pipeline import check_stack
+from mestereo.stereo.sgbm import SGBMStereo
 
 
 def proxy_labels(pairs: torch.Tensor, matcher: nn.Module | None = None) -> torch.Tensor:
     """SGBM's left-right-checked disparity ``(P, 1, H, W)`` of pairs ``(P, 2, 3, H, W)``, NaN where unsure."""
     if matcher is None:
-        from mestereo.stereo.sgbm import SGBMStereo
-
         matcher = SGBMStereo()
     with torch.no_grad():
         return matcher(pairs.float()).to(pairs.dtype)

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+from PIL import Image, ImageDraw, ImageFont
+from skimage import io
 
 # (position in [0, 1], R, G, B) of the colour map's anchors
 _ANCHORS = np.array(
@@ -94,8 +96,6 @@ def to_uint8(x: np.ndarray) -> np.ndarray:
 
 def write_png(path: str | Path, image: np.ndarray) -> Path:
     """Write a uint8 ``(H, W)`` or ``(H, W, 3)`` array as PNG (folders created)."""
-    from skimage import io
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     io.imsave(path, image, check_contrast=False)
@@ -117,8 +117,6 @@ def label(tile: np.ndarray, text: str) -> np.ndarray:
 
     Pillow draws it (scikit-image depends on it), so pictures need no OpenCV.
     """
-    from PIL import Image, ImageDraw, ImageFont
-
     picture = Image.fromarray(np.ascontiguousarray(tile, dtype=np.uint8))
     size = max(9, round(26 * max(0.35, tile.shape[1] / 700.0)))  # the height OpenCV's labels had
     font = ImageFont.load_default(size=size)

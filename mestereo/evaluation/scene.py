@@ -11,9 +11,13 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
-from mestereo.apps.errors import UserError, user_input
-from mestereo.apps.preflight import check_device, check_image_size
+from mestereo.config import config_dir
+from mestereo.errors import UserError, user_input
+from mestereo.evaluation.adapt import adapt_backend
+from mestereo.evaluation.preflight import check_device, check_image_size
+from mestereo.hdr import radiance_map
 from mestereo.hdr.times import times_from_evs
+from mestereo.pipeline import StereoFusionPipeline
 
 
 @dataclass
@@ -82,8 +86,6 @@ def exposure_times(item: Mapping[str, object], n: int) -> torch.Tensor | None:
 
 def hdr_config(cfg: DictConfig) -> DictConfig:
     """The ``hdr`` config group of ``cfg`` (``hdr=debevec|robertson|learnable``), else ``conf/hdr/debevec.yaml``."""
-    from mestereo.config import config_dir
-
     hdr = cfg.get("hdr")
     return hdr if hdr is not None else OmegaConf.load(config_dir() / "hdr" / "debevec.yaml")
 
@@ -95,8 +97,6 @@ def with_radiance(result: SceneResult, hdr: Mapping) -> SceneResult:
     the bracket merged with ``hdr.merge.method`` (:func:`~mestereo.hdr.radiance_map`). ``result`` is
     returned unchanged for a single exposure or unknown exposure times.
     """
-    from mestereo.hdr import radiance_map
-
     if result.times is None or result.left.shape[0] < 2:
         return result
     with user_input("hdr"):
@@ -152,8 +152,6 @@ REFERENCES = ("sgbm",)
 def reference_backend(cfg: DictConfig) -> DictConfig | None:
     """The reference backend's config (``conf/backend/<evaluate.reference>.yaml``), or ``None`` when
     ``evaluate.reference`` is null."""
-    from mestereo.config import config_dir
-
     name = cfg.evaluate.get("reference")
     if name is None:
         return None
@@ -165,8 +163,6 @@ def reference_backend(cfg: DictConfig) -> DictConfig | None:
 def build_reference(cfg: DictConfig) -> nn.Module | None:
     """The reference pipeline: the ``evaluate.reference`` backend with the evaluated fusion, in evaluation
     mode on ``cfg.device``; ``None`` when ``evaluate.reference`` is null."""
-    from mestereo.pipeline import StereoFusionPipeline
-
     backend = reference_backend(cfg)
     if backend is None:
         return None
@@ -199,12 +195,9 @@ def run_reference(
 
 def adapted(pipeline: nn.Module, stack: torch.Tensor, adapt: Mapping | None) -> nn.Module:
     """``pipeline`` with its backend fine-tuned on ``stack`` when ``adapt.enabled`` (the root config's ``adapt:``,
-    :func:`mestereo.training.adapt.adapt_backend`); the pipeline itself when it is off."""
+    :func:`mestereo.evaluation.adapt.adapt_backend`); the pipeline itself when it is off."""
     if not adapt or not adapt.get("enabled"):
         return pipeline
-    from mestereo.pipeline import StereoFusionPipeline
-    from mestereo.training.adapt import adapt_backend
-
     options = {k: adapt[k] for k in ("steps", "lr", "photometric", "proxy") if k in adapt}
     with user_input("adapt"):
         backend = adapt_backend(pipeline.backend, stack, **options)

@@ -22,9 +22,9 @@ from collections.abc import Mapping, Sequence
 
 import torch
 
-from mestereo.apps.errors import UserError
-from mestereo.apps.scene import SceneResult
-from mestereo.apps.tables import (
+from mestereo.errors import UserError
+from mestereo.evaluation.scene import SceneResult
+from mestereo.evaluation.tables import (
     DEPTH_KEYS,
     DISPARITY_KEYS,
     EDGE_KEYS,
@@ -32,6 +32,14 @@ from mestereo.apps.tables import (
     REFERENCE_METRICS,
     SHARE,
     as_float,
+)
+from mestereo.metrics import (
+    agreement_rate,
+    depth_metrics,
+    edge_band_metrics,
+    help_harm,
+    lr_consistent,
+    metrics_on_depth,
 )
 
 
@@ -87,8 +95,6 @@ def scene_rows(
     (``with_oracle=False``) the share of oracle gain is NaN. ``reference``, SGBM's fused disparity
     ``(1, H, W)`` (NaN holes), adds the help and harm rates to the fused row.
     """
-    from mestereo.metrics import depth_metrics, edge_band_metrics, help_harm, metrics_on_depth
-
     if not has_ground_truth(result):
         raise UserError(f"scene {result.name}: no ground-truth disparity to score against "
                         "(mestereo infer runs without one)")
@@ -132,8 +138,6 @@ def consistent_reference(left: torch.Tensor, right: torch.Tensor, max_diff: floa
         >>> consistent_reference(left, right)
         tensor([[[nan, nan, 2., nan]]])
     """
-    from mestereo.metrics import lr_consistent
-
     ok = lr_consistent(left, right, max_diff)
     values = torch.where(ok, left, torch.full_like(left, math.nan))
     return values.nanmedian(dim=0).values
@@ -145,8 +149,6 @@ def agreement_row(
     """A scene without ground truth: the share of the reference's consistent pixels (``reference``, from
     :func:`consistent_reference`) where the fused map is within ``tolerance`` px (``agree2``), the share
     of pixels the reference holds (``sgbm_density``) and the fused map's (``fused_density``)."""
-    from mestereo.metrics import agreement_rate
-
     mask = torch.isfinite(reference)
     agree = agreement_rate(result.fused[None], reference[None].to(result.fused), mask[None], tolerance)
     return {"scene": result.name, "agree2": float(agree[0]), "sgbm_density": float(mask.float().mean()),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from mestereo.apps.errors import UserError
+from mestereo.errors import UserError
 
 #: The narrowest (and lowest) image, in pixels, that the methods give a meaningful disparity on: the
 #: shipped network sees 32 px blocks after padding, SGBM's smallest search range is 16 px.
@@ -42,7 +42,7 @@ def check_image_size(height: int, width: int, name: object = "?") -> None:
         >>> check_image_size(1, 3, "tiny")
         Traceback (most recent call last):
           ...
-        mestereo.apps.errors.UserError: scene tiny: the images are 3x1 px; the method needs at least 16x16 px
+        mestereo.errors.UserError: scene tiny: the images are 3x1 px; the method needs at least 16x16 px
     """
     if height < MIN_SIDE or width < MIN_SIDE:
         raise UserError(f"scene {name}: the images are {width}x{height} px; the method needs at least "

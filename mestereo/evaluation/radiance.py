@@ -1,6 +1,6 @@
 """Radiance quality where the truth is known: the sample's simulated brackets come from a known linear radiance.
 
-``python -m mestereo.hdr.quality`` prints our agreement with OpenCV on the sample (response, merges,
+``python -m mestereo.evaluation.radiance`` prints our agreement with OpenCV on the sample (response, merges,
 RGBE files: :func:`opencv_agreement`) and the log-radiance PSNR against the truth of our Debevec and
 Robertson merges, OpenCV's, and a learnable response fitted by gradient descent
 (:func:`fit_response`): :func:`quality_table`.
@@ -8,12 +8,20 @@ Robertson merges, OpenCV's, and a learnable response fitted by gradient descent
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import kornia
+import numpy as np
 import torch
 
+from mestereo.data import sample_motorcycle
+from mestereo.data.lighting import stereo_illumination
+from mestereo.data.sample import motorcycle_pair
 from mestereo.hdr.calibrate import calibrate_debevec
 from mestereo.hdr.levels import LEVELS, hat_weights, lookup
-from mestereo.hdr.merge import HDRMerge
+from mestereo.hdr.merge import HDRMerge, merge_debevec, merge_robertson
+from mestereo.hdr.rgbe import read_hdr, write_hdr
 from mestereo.hdr.times import item_times
 from mestereo.image import to_unit_float
 
@@ -76,10 +84,6 @@ def fit_response(levels: torch.Tensor, times: torch.Tensor, steps: int = 300, lr
 
 def sample_truth(item: dict | None = None) -> tuple[dict, torch.Tensor]:
     """The sample item (default lighting) and the left view's true linear radiance ``(3, H, W)`` per unit time."""
-    from mestereo.data import sample_motorcycle
-    from mestereo.data.lighting import stereo_illumination
-    from mestereo.data.sample import motorcycle_pair
-
     item = sample_motorcycle() if item is None else item
     pair, disparity = motorcycle_pair()
     field = stereo_illumination("ramp", disparity, stops=6.0)[0, 0]
@@ -89,8 +93,6 @@ def sample_truth(item: dict | None = None) -> tuple[dict, torch.Tensor]:
 def quality_table() -> dict[str, float]:
     """Log-radiance PSNR (dB) against the truth on the sample's left view, per merge."""
     import cv2
-    import numpy as np
-
     item, truth = sample_truth()
     levels = torch.round(item["stereo"][:, 0] * 255).to(torch.uint8)
     times = item_times(item)
@@ -125,16 +127,7 @@ def quality_table() -> dict[str, float]:
 
 def opencv_agreement() -> dict[str, float]:
     """Our figures against OpenCV's on the sample's left view: response, merges, RGBE files."""
-    import tempfile
-    from pathlib import Path
-
     import cv2
-    import numpy as np
-
-    from mestereo.data import sample_motorcycle
-    from mestereo.hdr.merge import merge_debevec, merge_robertson
-    from mestereo.hdr.rgbe import read_hdr, write_hdr
-
     item = sample_motorcycle()
     levels = torch.round(item["stereo"][:, 0] * 255).to(torch.uint8)
     times = item_times(item)
