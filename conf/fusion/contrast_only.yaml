@@ -1,8 +1,6 @@
-# Ablation: contrast only (well-exposedness switched off).
-_target_: mestereo.fusion.disparity_fusion.DisparityFusion
-contrast: 1.0
+# Ablation: the paper's fusion (fixed.yaml) with well-exposedness switched off: contrast only.
+defaults:
+  - fixed
+  - _self_
+
 exposure: 0.0
-sigma: 0.2
-levels: null
-median_kernel: 3
-learnable: false

@@ -1,8 +1,6 @@
-# Ablation: well-exposedness only (contrast switched off).
-_target_: mestereo.fusion.disparity_fusion.DisparityFusion
+# Ablation: the paper's fusion (fixed.yaml) with contrast switched off: well-exposedness only.
+defaults:
+  - fixed
+  - _self_
+
 contrast: 0.0
-exposure: 1.0
-sigma: 0.2
-levels: null
-median_kernel: 3
-learnable: false

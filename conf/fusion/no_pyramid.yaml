@@ -1,8 +1,6 @@
-# Ablation: the paper's weights, plain per-pixel weighted average (one pyramid level).
-_target_: mestereo.fusion.disparity_fusion.DisparityFusion
-contrast: 1.0
-exposure: 1.0
-sigma: 0.2
+# Ablation: the paper's weights (fixed.yaml), a plain per-pixel weighted average (one pyramid level).
+defaults:
+  - fixed
+  - _self_
+
 levels: 1
-median_kernel: 3
-learnable: false

@@ -21,7 +21,6 @@ checkpoint_every: 100            # steps between checkpoints (one is also writte
 keep_checkpoints: 2
 max_minutes: null                # wall-clock budget: stop (and checkpoint) once it is spent
 resume: null                     # a run folder: continue it exactly from its latest checkpoint
-kill_after: null                 # debug: SIGKILL this process right after this step (resume tests)
 evaluate: true                   # at the end, score the trained pipeline on eval_data (summary.csv / .md)
 export: null                     # a .safetensors path: write the trained Du2CNN (+ .json) there at the end
 

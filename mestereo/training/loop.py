@@ -15,7 +15,6 @@ import json
 import math
 import os
 import random
-import signal
 import sys
 import time
 import warnings
@@ -314,9 +313,6 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
                           identity, keep=int(t.keep_checkpoints))
             saved = step
             barrier(context)
-        if t.kill_after is not None and step == int(t.kill_after):
-            # tests of exact resume: die like a killed job, with no clean-up at all
-            os.kill(os.getpid(), signal.SIGKILL)
         if signalled:
             bar.close()
             if main:

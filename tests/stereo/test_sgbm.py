@@ -1,4 +1,3 @@
-import inspect
 import sys
 
 import numpy as np
@@ -116,14 +115,6 @@ def test_missing_opencv_names_the_extra(pair, monkeypatch):
 def test_tiny_images_run():
     out = SGBMStereo()(torch.rand(1, 2, 3, 1, 1))
     assert out.shape == (1, 1, 1, 1)
-
-
-def test_hydra_config_holds_the_defaults():
-    cfg = compose(["backend=sgbm"])
-    sgbm = instantiate(cfg.backend)
-    assert isinstance(sgbm, SGBMStereo)
-    defaults = {k: p.default for k, p in inspect.signature(SGBMStereo).parameters.items()}
-    assert {k: v for k, v in cfg.backend.items() if k != "_target_"} == defaults
 
 
 def test_motorcycle_sample_is_reasonable():

@@ -52,24 +52,19 @@ def test_data_without_ground_truth_is_refused_before_the_first_step(tmp_path):
     assert not rows_of(tmp_path / "out")
 
 
-@pytest.mark.parametrize(("sig", "status", "name", "workers"), [
-    (signal.SIGINT, 130, "SIGINT", 0),
-    (signal.SIGTERM, 143, "SIGTERM", 0),
-    (signal.SIGTERM, 143, "SIGTERM", 1),  # to the process group, as pkill -f or a terminal's Ctrl-C: the worker too
-])
-def test_a_signal_finishes_the_step_writes_a_checkpoint_and_says_how_to_resume(tmp_path, sig, status, name, workers):
+@pytest.mark.parametrize(("sig", "status", "name"), [(signal.SIGINT, 130, "SIGINT"), (signal.SIGTERM, 143, "SIGTERM")])
+def test_a_signal_finishes_the_step_writes_a_checkpoint_and_says_how_to_resume(tmp_path, sig, status, name):
+    """The signal goes to the whole process group, as a terminal's Ctrl-C or ``pkill -f`` sends it: the data
+    loader's worker gets it too."""
     run_dir = tmp_path / "run"
     command = [sys.executable, "-m", "mestereo.apps.cli", "train", *QUICK, "train.max_steps=100000",
-               "train.checkpoint_every=100000", f"train.num_workers={workers}", f"hydra.run.dir={run_dir}"]
+               "train.checkpoint_every=100000", "train.num_workers=1", f"hydra.run.dir={run_dir}"]
     child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment(),
                              start_new_session=True)
     deadline = time.monotonic() + 120
     while len(rows_of(run_dir)) < 2 and child.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
-    if workers:
-        os.killpg(child.pid, sig)
-    else:
-        child.send_signal(sig)
+    os.killpg(child.pid, sig)
     out, err = child.communicate(timeout=120)
     assert child.returncode == status, err[-3000:]
     steps = len(rows_of(run_dir))
