@@ -14,10 +14,10 @@ Each takes and returns stacks ``(B, N, 1, H, W)`` (or ``(B, 1, H, W)``) and give
 from __future__ import annotations
 
 import torch
-from kornia.filters import box_blur
 from torch import nn
 
 from mestereo._checks import check_float, check_tensor
+from mestereo.fusion.boxfilter import box_mean
 from mestereo.fusion.measures import grey
 from mestereo.fusion.parameters import PositiveScalar, check_real
 
@@ -37,15 +37,24 @@ def _as_maps(x: torch.Tensor, name: str) -> tuple[torch.Tensor, tuple[int, ...]]
     return x.reshape(-1, 1, *x.shape[-2:]), tuple(x.shape)
 
 
-def _sample_along_rows(values: torch.Tensor, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """``values (M, 1, H, W)`` at fractional columns ``x`` of the same row (linear), and whether inside."""
-    width = values.shape[-1]
+def _row_taps(x: torch.Tensor, width: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Linear-interpolation taps at fractional columns ``x``: left and right column, weight, whether inside."""
     inside = (x >= 0) & (x <= width - 1)
     xc = x.clamp(0, width - 1)
     left = xc.detach().floor().long().clamp(max=max(width - 2, 0))
     right = (left + 1).clamp(max=width - 1)
-    t = xc - left.to(x.dtype)
-    return torch.gather(values, -1, left) * (1 - t) + torch.gather(values, -1, right) * t, inside
+    return left, right, xc - left.to(x.dtype), inside
+
+
+def _lerp_rows(values: torch.Tensor, left: torch.Tensor, right: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    return torch.gather(values, -1, left) * (1 - t) + torch.gather(values, -1, right) * t
+
+
+def _all_finite(x: torch.Tensor) -> bool:
+    """Whether ``x`` has no NaN or inf: an eager shortcut (one reduction); traced graphs take the general path."""
+    if torch.compiler.is_compiling() or x.is_meta:
+        return False
+    return bool(torch.isfinite(x.sum()))
 
 
 def lr_consistency(
@@ -70,16 +79,22 @@ def lr_consistency(
     right, shape_r = _as_maps(disparity_right, "disparity_right")
     if shape != shape_r:
         raise ValueError(f"disparity {shape} and disparity_right {shape_r} must have the same shape")
-    valid_l, valid_r = left.isfinite(), right.isfinite()
-    left0 = torch.where(valid_l, left, torch.zeros_like(left))
-    right0 = torch.where(valid_r, right, torch.zeros_like(right))
+    # maps without holes skip the masks (the same result: a mask of ones interpolates to ~1)
+    complete_l, complete_r = _all_finite(left), _all_finite(right)
+    valid_l = None if complete_l else left.isfinite()
+    left0 = left if complete_l else torch.where(valid_l, left, torch.zeros_like(left))
+    valid_r = None if complete_r else right.isfinite()
+    right0 = right if complete_r else torch.where(valid_r, right, torch.zeros_like(right))
     columns = torch.arange(left.shape[-1], device=left.device, dtype=left.dtype)
-    target = columns - left0
-    sampled, inside = _sample_along_rows(right0, target)
-    right_ok, _ = _sample_along_rows(valid_r.to(left.dtype), target)
+    taps = _row_taps(columns - left0, left.shape[-1])
+    sampled = _lerp_rows(right0, *taps[:3])
+    ok = taps[3]
+    if valid_l is not None:
+        ok = ok & valid_l
+    if valid_r is not None:
+        ok = ok & (_lerp_rows(valid_r.to(left.dtype), *taps[:3]) > 0.999)
     err2 = (left0 - sampled) ** 2
     conf = torch.exp(-err2 / (2 * tau * tau))
-    ok = valid_l & inside & (right_ok > 0.999)
     return torch.where(ok, conf, torch.zeros_like(conf)).reshape(shape)
 
 
@@ -115,11 +130,29 @@ def signal_to_noise(
         raise ValueError(f"window must be a positive odd integer, got {window!r}")
     lead = images.shape[:-3]
     g = grey(images).reshape(-1, 1, *images.shape[-2:])
-    mean = box_blur(g, window, border_type="reflect")
-    var = (box_blur(g * g, window, border_type="reflect") - mean * mean).clamp_min(0)
-    noise2 = expected_noise_std(mean, full_well=full_well, read_noise=read_noise, response=response, gamma=gamma) ** 2
+    # the two box means (of g and of g^2) in one pass of separable running sums
+    moments = box_mean(torch.cat([g, g * g], dim=1), window, "reflect")
+    mean, mean_sq = moments[:, :1], moments[:, 1:]
+    var = (mean_sq - mean * mean).clamp_min(0)
+    noise2 = _per_pixel_noise_std(mean, full_well=full_well, read_noise=read_noise, response=response, gamma=gamma) ** 2
     conf = (var - noise2).clamp_min(0) / (var + 1e-12)
     return conf.reshape(*lead, 1, *images.shape[-2:])
+
+
+def _per_pixel_noise_std(mean: torch.Tensor, **model) -> torch.Tensor:
+    """:func:`expected_noise_std` of one-channel maps, evaluated on a three-channel view of their values.
+
+    The model is per pixel, but Kornia's sRGB transfers take three channels, so a one-channel input
+    would be expanded to three copies; laying the values out as three channels instead computes each
+    value once. Every step is elementwise, so the result is the same up to the last bit of ``pow``
+    (its vectorised and scalar loops round differently, and the layout moves values between them).
+    """
+    flat = mean.reshape(-1)
+    extra = (-flat.numel()) % 3
+    if extra:
+        flat = torch.cat([flat, flat[:1].expand(extra)])
+    noise = expected_noise_std(flat.view(3, -1, 1), **model)
+    return noise.reshape(-1)[: mean.numel()].view(mean.shape)
 
 
 def valid_density(disparity: torch.Tensor, window: int = 7) -> torch.Tensor:
@@ -134,7 +167,7 @@ def valid_density(disparity: torch.Tensor, window: int = 7) -> torch.Tensor:
     if window < 1 or window % 2 == 0:
         raise ValueError(f"window must be a positive odd integer, got {window!r}")
     valid = flat.isfinite()
-    density = box_blur(valid.to(flat.dtype), window, border_type="replicate")
+    density = box_mean(valid.to(flat.dtype), window, "replicate")
     return torch.where(valid, density, torch.zeros_like(density)).reshape(shape)
 
 

@@ -84,11 +84,19 @@ def _reflect101_index(n: int, pad: int, device: torch.device) -> torch.Tensor:
     return torch.where(i >= n, period - i, i)
 
 
-def _up_pairs(prev: torch.Tensor, cur: torch.Tensor, nxt: torch.Tensor, dim: int) -> torch.Tensor:
-    """Interleave ``even = prev + 6 cur + next`` and ``odd = 4 (cur + next)`` along ``dim`` (unscaled)."""
+def _up_pairs_into(out: torch.Tensor, prev: torch.Tensor, cur: torch.Tensor, nxt: torch.Tensor, dim: int) -> None:
+    """Write ``even = prev + 6 cur + next`` and ``odd = 4 (cur + next)`` interleaved along ``dim`` of ``out``.
+
+    Slice assignments into one buffer: an interleaving ``stack`` or a padding ``cat`` along the last
+    dimension costs more than the arithmetic on a CPU. The values are unscaled.
+    """
     even = torch.add(prev, nxt).add_(cur, alpha=6.0)
     odd = torch.add(cur, nxt).mul_(4.0)
-    return torch.stack([even, odd], dim=dim).flatten(dim - 1, dim)
+    index_even = [slice(None)] * out.ndim
+    index_odd = [slice(None)] * out.ndim
+    index_even[dim], index_odd[dim] = slice(0, None, 2), slice(1, None, 2)
+    out[tuple(index_even)] = even
+    out[tuple(index_odd)] = odd
 
 
 def pyr_up(x: torch.Tensor, size: tuple[int, int] | None = None) -> torch.Tensor:
@@ -116,10 +124,17 @@ def pyr_up(x: torch.Tensor, size: tuple[int, int] | None = None) -> torch.Tensor
     oh, ow = size if size is not None else (2 * h, 2 * w)
     if oh not in (2 * h, 2 * h - 1) or ow not in (2 * w, 2 * w - 1):
         raise ValueError(f"pyr_up size must be (2H or 2H-1, 2W or 2W-1) for input {h} x {w}, got {(oh, ow)}")
+    lead = x.shape[:-2]
     p = torch.cat([x[..., 1:2, :] if h > 1 else x[..., :1, :], x, x[..., -1:, :]], dim=-2)
-    v = _up_pairs(p[..., :-2, :], p[..., 1:-1, :], p[..., 2:, :], dim=-2)[..., :oh, :]
-    q = torch.cat([v[..., 1:2] if w > 1 else v[..., :1], v, v[..., -1:]], dim=-1)
-    return _up_pairs(q[..., :-2], q[..., 1:-1], q[..., 2:], dim=-1)[..., :ow].mul_(1.0 / 64.0)
+    # the vertical pass writes into a buffer with a spare column at each side: the horizontal border
+    v = x.new_empty(*lead, 2 * h, w + 2)
+    _up_pairs_into(v[..., 1:-1], p[..., :-2, :], p[..., 1:-1, :], p[..., 2:, :], dim=-2)
+    v = v[..., :oh, :]
+    v[..., :1] = v[..., 2:3] if w > 1 else v[..., 1:2]
+    v[..., -1:] = v[..., -2:-1]
+    out = x.new_empty(*lead, oh, 2 * w)
+    _up_pairs_into(out, v[..., :-2], v[..., 1:-1], v[..., 2:], dim=-1)
+    return out[..., :ow].mul_(1.0 / 64.0)
 
 
 def gaussian_pyramid(x: torch.Tensor, levels: int | None = None) -> list[torch.Tensor]:

@@ -27,6 +27,13 @@ def safe_pow(x: torch.Tensor, exponent: float | torch.Tensor) -> torch.Tensor:
     return torch.where(positive, base.pow(exponent), at_zero)
 
 
+def _is_one(e: float | torch.Tensor) -> bool:
+    """Whether an exponent is exactly 1 (a tensor one is read in eager mode only: traced graphs power it)."""
+    if isinstance(e, (int, float)):
+        return e == 1
+    return not torch.compiler.is_compiling() and e.numel() == 1 and bool(e == 1)
+
+
 def combine_weights(
     measures: Sequence[torch.Tensor],
     exponents: Sequence[float | torch.Tensor],
@@ -64,12 +71,27 @@ def combine_weights(
         check_shape(m, f"measures[{i}]", "B,N,1,H,W")
         if m.shape != ref.shape:
             raise ValueError(f"measures[{i}] has shape {tuple(m.shape)}, expected {tuple(ref.shape)}")
+    active = [(m, e) for m, e in zip(measures, exponents) if not (isinstance(e, (int, float)) and e == 0)]
     weight = None
-    for m, e in zip(measures, exponents):
-        if isinstance(e, (int, float)) and e == 0:
-            continue
-        term = m if isinstance(e, (int, float)) and e == 1 else safe_pow(m, e)
-        weight = term if weight is None else weight * term
+    if torch.is_grad_enabled():
+        for m, e in active:
+            term = m if isinstance(e, (int, float)) and e == 1 else safe_pow(m, e)
+            weight = term if weight is None else weight * term
+    else:
+        # inference: prod_m x_m^e_m as exp(sum_m e_m log x_m), one log per measure and a single exp
+        # instead of a pow each (a pow costs several times an exp on a CPU); log 0 = -inf gives 0, as
+        # pow(0, e > 0); measures with the exponent 1 multiply in directly
+        log_sum = None
+        for m, e in active:
+            if _is_one(e):
+                continue
+            term = m.log().mul_(e)
+            log_sum = term if log_sum is None else log_sum.add_(term)
+        if log_sum is not None:
+            weight = log_sum.exp_()
+        for m, e in active:
+            if _is_one(e):
+                weight = m if weight is None else weight * m
     dtype = measures[0].dtype if measures else torch.get_default_dtype()
     if weight is None:
         weight = torch.ones(ref.shape, dtype=dtype, device=ref.device)
@@ -103,6 +125,17 @@ def weighted_median(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor
     check_tensor(weights, "weights")
     check_shape(values, "values", "B,N,C,H,W")
     check_shape(weights, "weights", "B,N,1,H,W")
+    if values.shape[1] <= MAX_NETWORK_N:
+        return _weighted_median_network(values, weights)
+    return _weighted_median_sort(values, weights)
+
+
+# the weighted median of up to this many maps runs as a sorting network; more maps use torch.sort
+MAX_NETWORK_N = 8
+
+
+def _weighted_median_sort(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """The reference: a stable ``argsort`` (NaN last), cumulative weights, the first reaching half the total."""
     w = weights.expand_as(values)
     order = torch.where(values.isnan(), torch.full_like(values, float("inf")), values).argsort(dim=1, stable=True)
     sorted_values = values.gather(1, order)
@@ -110,3 +143,82 @@ def weighted_median(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor
     half = cumulative[:, -1:] * 0.5
     pick = (cumulative < half).sum(1, keepdim=True).clamp(max=values.shape[1] - 1)
     return sorted_values.gather(1, pick)[:, 0]
+
+
+def _transposition_pairs(n: int) -> list[tuple[int, int]]:
+    """Compare-exchange pairs of the odd-even transposition network for ``n`` inputs: ``n`` rounds of
+    neighbours, ``(0, 1), (2, 3), ...`` then ``(1, 2), (3, 4), ...``, ``n (n - 1) / 2`` pairs in all.
+
+    It compares only neighbours, and a pair swaps only when strictly out of order, so equal keys
+    never pass each other: the network sorts stably, as ``torch.sort(stable=True)``.
+    """
+    return [(i, i + 1) for r in range(n) for i in range(r % 2, n - 1, 2)]
+
+
+_NETWORKS = {n: _transposition_pairs(n) for n in range(1, MAX_NETWORK_N + 1)}
+
+
+def _weighted_median_network(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """:func:`_weighted_median_sort` with the sort done by a compare-exchange network on the N maps.
+
+    The network is stable (see :func:`_transposition_pairs`) and orders by the value with NaN read
+    as ``+inf``, as the reference's stable ``argsort``; the weights travel with their values, and the
+    cumulative weights are summed in the same order, so the pick is bit-identical.
+    """
+    n = values.shape[1]
+    w = weights.expand_as(values).to(values.dtype)
+    if n == 1:
+        return values[:, 0]
+    eager = not torch.compiler.is_compiling()
+    if eager and bool(torch.isfinite(values.sum())) and bool(torch.isfinite(w.sum())):
+        return _network_finite(list(values.unbind(1)), list(w.unbind(1)))
+    carried = list(values.unbind(1))
+    keys = [torch.where(k.isnan(), torch.full_like(k, float("inf")), k) for k in carried]
+    ws = list(w.unbind(1))
+    for i, j in _NETWORKS[n]:
+        swap = keys[j] < keys[i]
+        keys[i], keys[j] = torch.where(swap, keys[j], keys[i]), torch.where(swap, keys[i], keys[j])
+        ws[i], ws[j] = torch.where(swap, ws[j], ws[i]), torch.where(swap, ws[i], ws[j])
+        carried[i], carried[j] = torch.where(swap, carried[j], carried[i]), torch.where(swap, carried[i], carried[j])
+    cumulative = _cumulative(ws)
+    half = cumulative[-1] * 0.5
+    # the first sorted value whose cumulative weight reaches half (the last one if none does)
+    result = carried[n - 1]
+    for k in range(n - 2, -1, -1):
+        result = torch.where(cumulative[k] < half, result, carried[k])
+    return result
+
+
+def _cumulative(ws: list[torch.Tensor]) -> list[torch.Tensor]:
+    """Running sums left to right, as ``torch.cumsum`` adds them."""
+    out = [ws[0]]
+    for k in range(1, len(ws)):
+        out.append(out[-1] + ws[k])
+    return out
+
+
+def _select(mask: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``x`` where the 0/1 float ``mask`` is 1, else ``y``: exact for finite ``x`` and ``y`` (``v * 0 = 0``)."""
+    return torch.addcmul(y * (1 - mask), x, mask)
+
+
+def _network_finite(keys: list[torch.Tensor], ws: list[torch.Tensor]) -> torch.Tensor:
+    """The network for finite values and weights, with selections as products by 0/1 masks.
+
+    On a CPU, ``torch.where`` costs about ten multiplications; the keys order by ``minimum`` /
+    ``maximum`` and the weights follow through :func:`_select`, without rounding.
+    """
+    n = len(keys)
+    dt = keys[0].dtype
+    for i, j in _NETWORKS[n]:
+        a, b = keys[i], keys[j]
+        swap = (b < a).to(dt)
+        keys[i], keys[j] = torch.minimum(a, b), torch.maximum(a, b)
+        ws[i], ws[j] = _select(swap, ws[j], ws[i]), _select(swap, ws[i], ws[j])
+    cumulative = _cumulative(ws)
+    half = cumulative[-1] * 0.5
+    # the first sorted key whose cumulative weight reaches half (the last one if none does)
+    result = keys[n - 1]
+    for k in range(n - 2, -1, -1):
+        result = _select((cumulative[k] < half).to(dt), result, keys[k])
+    return result

@@ -139,3 +139,82 @@ def test_pipeline_gives_right_view_disparities_through_the_mirrored_pair():
     out = pipe(stack, return_intermediates=True)
     assert out["disparities"].eq(3).all() and out["disparities_right"].eq(3).all()
     assert (out["disparity"][..., 3:] - 3).abs().max() < 1e-4
+
+
+# --- the fast forms against the plain formulas they replace -------------------------------------------
+
+from kornia.filters import box_blur  # noqa: E402
+
+from mestereo.fusion.measures import grey  # noqa: E402
+
+
+def _snr_reference(images, window, response="srgb"):
+    # box means as dense convolutions, the noise model on the maps as they are
+    g = grey(images).reshape(-1, 1, *images.shape[-2:])
+    mean = box_blur(g, window, border_type="reflect")
+    var = (box_blur(g * g, window, border_type="reflect") - mean * mean).clamp_min(0)
+    noise2 = expected_noise_std(mean, response=response) ** 2
+    conf = (var - noise2).clamp_min(0) / (var + 1e-12)
+    return conf.reshape(*images.shape[:-3], 1, *images.shape[-2:])
+
+
+def _lr_reference(dl, dr, tau):
+    left, right = dl.reshape(-1, 1, *dl.shape[-2:]), dr.reshape(-1, 1, *dr.shape[-2:])
+    width = left.shape[-1]
+
+    def sample(values, x):
+        inside = (x >= 0) & (x <= width - 1)
+        xc = x.clamp(0, width - 1)
+        lo = xc.floor().long().clamp(max=max(width - 2, 0))
+        hi = (lo + 1).clamp(max=width - 1)
+        t = xc - lo.to(x.dtype)
+        return torch.gather(values, -1, lo) * (1 - t) + torch.gather(values, -1, hi) * t, inside
+
+    valid_l, valid_r = left.isfinite(), right.isfinite()
+    left0 = torch.where(valid_l, left, torch.zeros_like(left))
+    right0 = torch.where(valid_r, right, torch.zeros_like(right))
+    target = torch.arange(width, dtype=left.dtype) - left0
+    sampled, inside = sample(right0, target)
+    right_ok, _ = sample(valid_r.to(left.dtype), target)
+    conf = torch.exp(-((left0 - sampled) ** 2) / (2 * tau * tau))
+    ok = valid_l & inside & (right_ok > 0.999)
+    return torch.where(ok, conf, torch.zeros_like(conf)).reshape(dl.shape)
+
+
+@pytest.mark.parametrize("response", ["srgb", "gamma"])
+@pytest.mark.parametrize("size", [(23, 31), (8, 9), (5, 4)])
+def test_snr_equals_the_convolution_formula(response, size):
+    g = torch.Generator().manual_seed(size[0])
+    # a textured, partly dark and partly clipped stack (the cases where var and the noise are close)
+    base = torch.rand(1, 1, 3, *size, generator=g) * torch.linspace(0.05, 1.4, size[1])
+    images = (base * torch.tensor([0.25, 1.0, 4.0]).view(1, 3, 1, 1, 1)).clamp(0, 1)
+    images = (images * 255).round() / 255
+    window = 7 if min(size) > 6 else 3
+    torch.testing.assert_close(
+        signal_to_noise(images, window, response=response), _snr_reference(images, window, response), rtol=0, atol=2e-5
+    )
+
+
+@pytest.mark.parametrize("holes", [False, True])
+def test_lr_consistency_equals_the_plain_formula(holes):
+    g = torch.Generator().manual_seed(int(holes))
+    dl = 3 + 4 * torch.rand(2, 3, 1, 9, 16, generator=g)
+    dr = dl + torch.randn(dl.shape, generator=g)
+    if holes:
+        dl[torch.rand(dl.shape, generator=g) < 0.2] = NAN
+        dr[torch.rand(dr.shape, generator=g) < 0.2] = NAN
+    assert torch.equal(lr_consistency(dl, dr, 1.5), _lr_reference(dl, dr, 1.5))
+
+
+def test_valid_density_equals_the_convolution_formula():
+    d = torch.ones(2, 3, 1, 11, 13)
+    d[torch.rand(d.shape, generator=torch.Generator().manual_seed(5)) < 0.3] = NAN
+    valid = d.reshape(-1, 1, 11, 13).isfinite()
+    ref = torch.where(valid, box_blur(valid.float(), 7, border_type="replicate"), torch.zeros(valid.shape))
+    torch.testing.assert_close(valid_density(d, 7), ref.reshape(d.shape), rtol=0, atol=2e-7)
+
+
+def test_snr_window_larger_than_the_image_folds_the_border():
+    # reflect-101 folds repeatedly where the box is wider than the image (as OpenCV's borders)
+    out = signal_to_noise(torch.rand(1, 3, 3, 4), 7)
+    assert out.shape == (1, 1, 3, 4) and out.isfinite().all()

@@ -55,3 +55,26 @@ def test_mismatched_measures_are_rejected():
         combine_weights([torch.rand(1, 2, 1, 3, 3)], [1.0, 2.0])
     with pytest.raises(ValueError, match="measures\\[1\\]"):
         combine_weights([torch.rand(1, 2, 1, 3, 3), torch.rand(1, 3, 1, 3, 3)], [1.0, 1.0])
+
+
+def test_inference_product_of_powers_equals_pow():
+    # without autograd the product of powers is one exp of a sum of logs: the same up to float rounding,
+    # and exactly 0 where a measure is 0
+    g = torch.Generator().manual_seed(1)
+    ms = [torch.rand(2, 3, 1, 6, 7, generator=g) for _ in range(4)]
+    ms[1][..., 0, :] = 0.0
+    es = [0.0374, 1.0, 3.9671, torch.tensor(0.3689)]
+    with torch.no_grad():
+        fast = combine_weights(ms, es)
+    ref = torch.ones_like(ms[0])
+    for m, e in zip(ms, es):
+        ref = ref * m.double() ** float(e)
+    ref = (ref + 1e-12) / (ref + 1e-12).sum(1, keepdim=True)
+    torch.testing.assert_close(fast, ref.float(), rtol=2e-5, atol=1e-7)
+    assert (fast[..., 0, :] == 1 / 3).all()  # a zero measure everywhere there: equal weights from eps alone
+
+
+def test_tensor_exponent_one_is_the_plain_product_without_autograd():
+    a, b = torch.rand(1, 3, 1, 4, 4), torch.rand(1, 3, 1, 4, 4)
+    with torch.no_grad():
+        assert torch.equal(combine_weights([a, b], [torch.tensor(1.0), 2.0]), combine_weights([a, b], [1.0, 2.0]))
