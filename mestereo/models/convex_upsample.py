@@ -43,10 +43,27 @@ def convex_upsample(x: torch.Tensor, mask: torch.Tensor, factor: int) -> torch.T
     if mask.shape != (b, 9 * factor**2, h, w):
         raise ValueError(f"mask must have shape {(b, 9 * factor**2, h, w)} for x {tuple(x.shape)} and factor "
                          f"{factor}, got {tuple(mask.shape)}")
+    if not (torch.is_grad_enabled() and (x.requires_grad or mask.requires_grad)):
+        return _convex_upsample_planes(x, mask, factor)
     weights = mask.view(b, 1, 9, factor, factor, h, w).softmax(dim=2)
     neighbours = F.unfold(F.pad(x, (1, 1, 1, 1), mode="replicate"), 3).view(b, c, 9, 1, 1, h, w)
     fine = (weights * neighbours).sum(dim=2)  # (B, C, f, f, h, w)
     return fine.permute(0, 1, 4, 2, 5, 3).reshape(b, c, h * factor, w * factor)
+
+
+def _convex_upsample_planes(x: torch.Tensor, mask: torch.Tensor, factor: int, scale: float = 1.0) -> torch.Tensor:
+    """:func:`convex_upsample` of ``scale * mask`` without autograd: the softmax and the weighted sum one
+    neighbour plane at a time (no nine-fold copies of ``x``); the same within float rounding."""
+    b, c, h, w = x.shape
+    logits = mask.contiguous().view(b, 9, factor * factor, h, w)
+    weights = (logits - logits.amax(1, keepdim=True)).mul_(scale).exp_()
+    padded = F.pad(x, (1, 1, 1, 1), mode="replicate")
+    fine = x.new_zeros(b, c, factor * factor, h, w)
+    for k in range(9):
+        dy, dx = divmod(k, 3)
+        fine.addcmul_(weights[:, k].unsqueeze(1), padded[:, :, dy:dy + h, dx:dx + w].unsqueeze(2))
+    fine.div_(weights.sum(1).unsqueeze(1))
+    return fine.view(b, c, factor, factor, h, w).permute(0, 1, 4, 2, 5, 3).reshape(b, c, h * factor, w * factor)
 
 
 class ConvexUpsample(nn.Module):
@@ -77,7 +94,14 @@ class ConvexUpsample(nn.Module):
 
     def forward(self, disparity: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
         # the logits' scale matters to the softmax: RAFT-Stereo's 0.25 keeps early masks soft
-        return convex_upsample(disparity, 0.25 * self.mask(features), self.factor) * self.factor
+        mask = self.mask(features)
+        if not torch.is_grad_enabled() or not (mask.requires_grad or disparity.requires_grad):
+            # inference: the scale is applied inside the softmax (one pass over the mask less)
+            check_shape(disparity, "disparity", "B,C,H,W")
+            if mask.shape != (disparity.shape[0], 9 * self.factor**2, *disparity.shape[-2:]):
+                return convex_upsample(disparity, 0.25 * mask, self.factor) * self.factor  # its error message
+            return _convex_upsample_planes(disparity, mask, self.factor, 0.25) * self.factor
+        return convex_upsample(disparity, 0.25 * mask, self.factor) * self.factor
 
     def extra_repr(self) -> str:
         return f"factor={self.factor}"

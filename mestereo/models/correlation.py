@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -36,13 +39,83 @@ def correlation_1d(left: torch.Tensor, right: torch.Tensor, max_disparity: int) 
     if left.shape != right.shape:
         raise ValueError(f"left and right must have one shape, got {tuple(left.shape)} and {tuple(right.shape)}")
     d_max, w = check_integer(max_disparity, "max_disparity"), left.shape[-1]
-    padded = F.pad(right, (d_max - 1, 0))  # zeros where the candidate leaves the right view
-    costs = [(left * padded[..., d_max - 1 - d:d_max - 1 - d + w]).mean(1) for d in range(d_max)]
-    volume = torch.stack(costs, 1)
+    if torch.is_grad_enabled() and (left.requires_grad or right.requires_grad):
+        padded = F.pad(right, (d_max - 1, 0))  # zeros where the candidate leaves the right view
+        costs = [(left * padded[..., d_max - 1 - d:d_max - 1 - d + w]).mean(1) for d in range(d_max)]
+        volume = torch.stack(costs, 1)
+    else:  # inference: the same sums as matrix products of row tiles (several times faster on a CPU)
+        volume = band_products(left, right, 0, d_max - 1) / left.shape[1]
     if left.is_contiguous(memory_format=torch.channels_last) and not left.is_contiguous():
         # keep the layout of the features it is concatenated with (no conversions in the next convolutions)
-        volume = volume.contiguous(memory_format=torch.channels_last)
-    return volume
+        return volume.contiguous(memory_format=torch.channels_last)
+    return volume.contiguous()
+
+
+def band_products(left: torch.Tensor, right: torch.Tensor, low: int, high: int, budget: int = 1 << 22) -> torch.Tensor:
+    """Channel sums ``sum_c left(x) * right(x - e)`` for offsets ``e = low ... high``: ``(B, high - low + 1, H, W)``.
+
+    Channel ``k`` holds offset ``low + k``; where ``x - e`` leaves the right view the product is 0.
+    Computed as matrix products (see :func:`tiled_products`); used without autograd (the inference
+    paths of :func:`correlation_1d` and :func:`~mestereo.models.refinement.warp_cost`), the same
+    within float rounding as the direct sums. The result is laid out channels-last.
+
+    Example:
+        >>> right = torch.arange(5.0).view(1, 1, 1, 5)
+        >>> band_products(right.roll(1, -1), right, -1, 1)[0, :, 0]
+        tensor([[ 4.,  0.,  3.,  8.,  0.],
+                [ 0.,  0.,  2.,  6., 12.],
+                [ 0.,  0.,  1.,  4.,  9.]])
+    """
+    b, c, h, w = left.shape
+    low, high = int(low), int(high)
+    out = left.new_empty(b * h, w, high - low + 1)
+    for rows, products, tiled in tiled_products(left, right, low, high, budget):
+        s = products.stride()
+        # offset e sits at column j = x + hi - e of tile row x: a diagonal band of the product matrix
+        band = products.as_strided((products.shape[0], tiled.tiles, tiled.tile, tiled.span),
+                                   (s[0], s[1], s[2] + s[3], s[3]))
+        band = band[..., tiled.hi - high:tiled.hi - low + 1].flip(-1).reshape(products.shape[0], -1, high - low + 1)
+        out[rows] = band[:, :w]
+    return out.view(b, h, w, -1).permute(0, 3, 1, 2)
+
+
+class _Tiling(NamedTuple):
+    tile: int
+    tiles: int
+    window: int
+    span: int
+    hi: int
+
+
+def tiled_products(left: torch.Tensor, right: torch.Tensor, low: int, high: int, budget: int = 1 << 22):
+    """The products ``left(x) . right(x - e)`` for offsets ``e`` in ``[low, high]`` as row-tile matrix products.
+
+    Each image row is cut into tiles of ``T`` pixels (``T`` = the number of offsets, the range
+    extended to hold 0); a tile's features ``(T, C)`` times the right features it can reach
+    ``(C, 2T - 1)`` give every product it needs: twice the multiply-adds of the direct sums, at the
+    machine's matrix-product rate. Yields, for chunks of the ``B * H`` rows of about ``budget``
+    products each (so that memory stays bounded at any image size), ``(rows, products, tiling)``:
+    ``rows`` a slice of the flattened ``B * H`` rows, ``products`` ``(len(rows), tiles, T, window)``
+    where ``products[r, t, x, j] = left(t*T + x) . right(t*T + x' )`` with ``x' = j - tiling.hi`` (zero
+    outside the right view), so offset ``e`` of pixel ``t*T + x`` is at ``j = x + tiling.hi - e``.
+    """
+    b, c, h, w = left.shape
+    if high < low:
+        raise ValueError(f"high must be at least low, got low={low}, high={high}")
+    lo, hi = min(int(low), 0), max(int(high), 0)  # the range holds 0, so the padding below is never negative
+    span = hi - lo + 1
+    tile = span
+    tiles = math.ceil(w / tile)
+    window = tile + span - 1
+    lv = F.pad(left.permute(0, 2, 3, 1), (0, 0, 0, tiles * tile - w)).reshape(b * h, tiles, tile, c)
+    # right padded so that tile t reads its window at padded columns t*tile ... t*tile + window - 1
+    rv = F.pad(right.permute(0, 2, 3, 1), (0, 0, hi, tiles * tile - w - lo)).reshape(b * h, -1, c)
+    chunk = max(1, budget // max(1, tiles * tile * window))
+    tiling = _Tiling(tile, tiles, window, span, hi)
+    for start in range(0, b * h, chunk):
+        rows = slice(start, min(b * h, start + chunk))
+        windows = rv[rows].unfold(1, window, tile)  # (rows, tiles, C, window)
+        yield rows, torch.matmul(lv[rows], windows), tiling
 
 
 class Correlation1D(nn.Module):

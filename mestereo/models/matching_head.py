@@ -110,7 +110,7 @@ class MatchingHead(nn.Module):
         else:
             half_l, quarter_l = self.extractors[0](left)
             half_r, quarter_r = self.extractors[1](right)
-        half_l, half_r, quarter_l, quarter_r = (F.instance_norm(f) for f in (half_l, half_r, quarter_l, quarter_r))
+        half_l, half_r, quarter_l, quarter_r = (_instance_norm(f) for f in (half_l, half_r, quarter_l, quarter_r))
         volume = correlation_1d(quarter_l, quarter_r, self.candidates) * self.log_scale.exp()
         logits = self.cost.logits(volume)
         extra_quarter = extra_half = None
@@ -134,3 +134,12 @@ class MatchingHead(nn.Module):
         estimates = [soft_argmax(logits), coarse, *steps] if self.training else [coarse, *steps]
         upsampled = [4 * F.interpolate(d, size=size, mode="bilinear", align_corners=False) for d in estimates]
         return [*upsampled, full]
+
+
+def _instance_norm(x: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
+    """``F.instance_norm(x)`` (zero mean, unit variance per image and channel); in inference computed so that a
+    channels-last ``x`` stays channels-last (what the correlation and the convolutions after it run fastest on)."""
+    if torch.is_grad_enabled() and x.requires_grad:
+        return F.instance_norm(x, eps=eps)
+    var, mean = torch.var_mean(x, dim=(-2, -1), unbiased=False, keepdim=True)
+    return (x - mean).mul_(torch.rsqrt(var + eps))

@@ -6,8 +6,67 @@ import torch
 from torch import nn
 
 
+def fold_conv_bn(conv: nn.Conv2d, bn: nn.BatchNorm2d) -> tuple[torch.Tensor, torch.Tensor]:
+    """The weight and bias of one convolution equal to ``bn(conv(x))`` with ``bn`` in eval mode.
+
+    ``bn`` scales output channel ``o`` by ``g_o = gamma_o / sqrt(var_o + eps)`` and shifts it by
+    ``beta_o - g_o * mean_o``: so ``W'_o = g_o * W_o`` and ``b'_o = g_o * (b_o - mean_o) + beta_o``.
+    Computed in float64 and returned in the convolution's dtype, without autograd.
+
+    Example:
+        >>> conv, bn = nn.Conv2d(2, 3, 3, bias=False), nn.BatchNorm2d(3).eval()
+        >>> _ = nn.init.uniform_(bn.running_var, 0.5, 2.0)
+        >>> w, b = fold_conv_bn(conv, bn)
+        >>> x = torch.rand(1, 2, 5, 5)
+        >>> torch.allclose(nn.functional.conv2d(x, w, b), bn(conv(x)), atol=1e-6)
+        True
+    """
+    if not isinstance(conv, nn.Conv2d) or not isinstance(bn, nn.BatchNorm2d):
+        raise TypeError(f"need an nn.Conv2d and an nn.BatchNorm2d, got {type(conv).__name__}, {type(bn).__name__}")
+    if conv.out_channels != bn.num_features:
+        raise ValueError(f"the convolution gives {conv.out_channels} channels, the BatchNorm takes {bn.num_features}")
+    if bn.running_mean is None or bn.running_var is None:
+        raise ValueError("the BatchNorm keeps no running statistics (track_running_stats=False): nothing to fold")
+    dtype = conv.weight.dtype
+    with torch.no_grad():
+        gain = bn.running_var.double().add(bn.eps).rsqrt()
+        if bn.weight is not None:
+            gain = gain * bn.weight.double()
+        shift = -bn.running_mean.double() * gain
+        if bn.bias is not None:
+            shift = shift + bn.bias.double()
+        weight = conv.weight.double() * gain.view(-1, *([1] * (conv.weight.ndim - 1)))
+        bias = shift if conv.bias is None else shift + conv.bias.double() * gain
+    weight = weight.to(dtype)
+    if conv.weight.is_contiguous(memory_format=torch.channels_last) and weight.ndim == 4:
+        weight = weight.contiguous(memory_format=torch.channels_last)
+    return weight, bias.to(dtype)
+
+
+def conv_bn(conv: nn.Conv2d, bn: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``bn(conv(x))``; in inference (eval mode, no gradients wanted) as one convolution with the BatchNorm
+    folded in (:func:`fold_conv_bn`): one pass over the activations less, the same within float rounding.
+
+    Example:
+        >>> conv, bn = nn.Conv2d(2, 3, 3, bias=False), nn.BatchNorm2d(3).eval()
+        >>> x = torch.rand(1, 2, 5, 5)
+        >>> with torch.no_grad():
+        ...     torch.allclose(conv_bn(conv, bn, x), bn(conv(x)), atol=1e-6)
+        True
+    """
+    if (not isinstance(bn, nn.BatchNorm2d) or bn.training or bn.running_mean is None
+            or (torch.is_grad_enabled() and (x.requires_grad or any(p.requires_grad for p in (conv.weight, bn.weight)
+                                                                     if p is not None)))):
+        return bn(conv(x))
+    weight, bias = fold_conv_bn(conv, bn)
+    return conv._conv_forward(x, weight, bias)
+
+
 class ConvBNAct(nn.Sequential):
     """``k x k`` convolution (no bias), BatchNorm, and SiLU (or no activation when ``act=False``).
+
+    In inference (eval mode, no gradients wanted) the BatchNorm is folded into the convolution on the fly
+    (:func:`conv_bn`); the parameters stay as they are.
 
     Example:
         >>> ConvBNAct(3, 8, 3, stride=2)(torch.rand(1, 3, 16, 16)).shape
@@ -22,6 +81,11 @@ class ConvBNAct(nn.Sequential):
             nn.BatchNorm2d(out_channels),
             nn.SiLU(inplace=True) if act else nn.Identity(),
         )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if len(self) != 3:  # modified by hand: run what is there
+            return super().forward(x)
+        return self[2](conv_bn(self[0], self[1], x))
 
 
 class SqueezeExcitation(nn.Module):

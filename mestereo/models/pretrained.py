@@ -10,8 +10,10 @@ reproduces the weights.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -98,7 +100,8 @@ class ScaledStereo(nn.Module):
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
                       width: int | None = None, map_location: str | torch.device = "cpu",
-                      hints: bool | None = None, max_disparity: float | None = None) -> nn.Module:
+                      hints: bool | None = None, max_disparity: float | None = None,
+                      optimize: bool | Mapping[str, Any] = False) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -120,6 +123,10 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             matching head: above the range its cost volume covers (``matching.max_disparity``), the
             network runs at ``range / max_disparity`` of the input size, so that large captures stay
             in range. Multiplies ``scale`` when both are given.
+        optimize: inference transforms of :func:`~mestereo.models.inference.optimize_for_inference`, applied
+            to the loaded network: ``True`` (its defaults), ``False`` (none), or a mapping of its options
+            (``channels_last``, ``fold_batchnorm``, ``bf16``). The architecture and the weights file are
+            untouched; the disparities stay the same within float tolerance (except with ``bf16``).
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.
@@ -148,6 +155,11 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()
+    if optimize:
+        from mestereo.models.inference import optimize_for_inference
+
+        options = {} if optimize is True else dict(optimize)
+        net = optimize_for_inference(net, inplace=True, **options)
     if max_disparity is not None:
         if not max_disparity > 0:
             raise ValueError(f"max_disparity must be a positive number of pixels, got {max_disparity}")

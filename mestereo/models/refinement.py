@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from mestereo.geometry.warp import warp_right_to_left
+from mestereo.models.correlation import tiled_products
 from mestereo.models.lookup import lookup_cost
 
 
@@ -18,6 +19,18 @@ def separable_block(in_channels: int, channels: int) -> nn.Sequential:
         nn.Conv2d(channels, channels, 3, padding=1, groups=channels), nn.Conv2d(channels, channels, 1), act(),
         nn.Conv2d(channels, channels, 3, padding=2, dilation=2, groups=channels), nn.Conv2d(channels, channels, 1),
     )
+
+
+def _cat_like(parts: list[torch.Tensor], like: torch.Tensor) -> torch.Tensor:
+    """``torch.cat(parts, 1)``; in inference laid out channels-last when ``like`` is (the convolutions that
+    follow run faster on it, and no layout conversion is needed inside them)."""
+    needs_grad = torch.is_grad_enabled() and any(p.requires_grad for p in parts)
+    if needs_grad or not like.is_contiguous(memory_format=torch.channels_last) or like.is_contiguous():
+        return torch.cat(parts, dim=1)
+    b, _, h, w = parts[0].shape
+    out = torch.empty((b, sum(p.shape[1] for p in parts), h, w), dtype=parts[0].dtype, device=parts[0].device,
+                      memory_format=torch.channels_last)
+    return torch.cat(parts, dim=1, out=out)
 
 
 def zero_conv(in_channels: int, out_channels: int = 1) -> nn.Conv2d:
@@ -77,7 +90,7 @@ class LocalRefinement(nn.Module):
             parts = [lookup_cost(volume, start, self.radius), start / self.candidates, hidden]
             if extra is not None:
                 parts.append(extra)
-            hidden = hidden + self.update(torch.cat(parts, dim=1))
+            hidden = hidden + self.update(_cat_like(parts, hidden))
             disparity = start + self.delta(hidden)
             estimates.append(disparity)
         return estimates, hidden
@@ -94,8 +107,46 @@ def warp_cost(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, 
         >>> warp_cost(right.roll(1, -1), right, torch.ones(1, 1, 1, 6), 0)[0, 0, 0, 1:].round().tolist()
         [0.0, 1.0, 4.0, 9.0, 16.0]
     """
-    costs = [(left * warp_right_to_left(right, disparity + k)[0]).mean(1) for k in range(-int(radius), int(radius) + 1)]
-    return torch.stack(costs, 1)
+    radius = int(radius)
+    needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in (left, right, disparity))
+    if needs_grad or left.shape != right.shape or not bool(torch.isfinite(disparity).all()):
+        costs = [(left * warp_right_to_left(right, disparity + k)[0]).mean(1) for k in range(-radius, radius + 1)]
+        return torch.stack(costs, 1)
+    return _banded_warp_cost(left, right, disparity, radius)
+
+
+def _banded_warp_cost(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, radius: int,
+                      budget: int = 1 << 22) -> torch.Tensor:
+    """:func:`warp_cost` without autograd, from integer-shift products (the same within float rounding).
+
+    The ``2 * radius + 1`` samples at ``x - d - k`` share one fractional part ``f``: each is
+    ``(1 - f) * right[m] + f * right[m + 1]`` at integer columns ``m``, so every cost is the same blend
+    of two of the ``2 * radius + 2`` integer-column products ``left(x) . right(m)``. Those are read off
+    the row-tile matrix products of :func:`~mestereo.models.correlation.tiled_products` over the
+    offsets that occur (matrix products instead of bilinear samples of every channel).
+    """
+    b, c, h, w = left.shape
+    xs = torch.arange(w, device=left.device, dtype=left.dtype).view(1, 1, 1, w)
+    position = xs - disparity
+    low = position.floor()
+    frac = position - low
+    shift = xs - low  # right column low(x) = x - shift(x): tap t reads offset shift - t
+    # offsets beyond +-w read nothing but zeros: clamped there
+    lo = max(int(shift.min()) - radius - 1, -w)
+    hi = min(int(shift.max()) + radius, w)
+    taps = left.new_empty(2 * radius + 2, b * h, w)
+    shift = shift.reshape(b * h, w).long()
+    column = torch.arange(w, device=left.device)
+    for rows, products, tiled in tiled_products(left, right, lo, hi, budget):
+        # offset e of pixel x = t*T + u sits at flat index t*T*window + u*(window + 1) + hi - e of its row
+        base = (column // tiled.tile) * (tiled.tile * tiled.window) + (column % tiled.tile) * (tiled.window + 1)
+        flat = products.reshape(products.shape[0], -1)
+        for t in range(-radius, radius + 2):
+            e = (shift[rows] - t).clamp(lo, hi)
+            taps[t + radius, rows] = flat.gather(1, base + tiled.hi - e)
+    taps = taps.view(2 * radius + 2, b, 1, h, w) / c
+    costs = [(1 - frac) * taps[radius - k] + frac * taps[radius - k + 1] for k in range(-radius, radius + 1)]
+    return torch.cat(costs, 1)
 
 
 class WarpedRefinement(nn.Module):
@@ -126,5 +177,5 @@ class WarpedRefinement(nn.Module):
         parts = [warp_cost(left, right, disparity, self.radius), disparity / self.scale, left]
         if extra is not None:
             parts.append(extra)
-        features = self.body(torch.cat(parts, dim=1))
+        features = self.body(_cat_like(parts, left))
         return disparity + self.delta(features), features
