@@ -9,3 +9,9 @@ scale: null            # resolution the network runs at, relative to the input (
 width: null            # instead of scale: the width in pixels it runs at
 max_disparity: null    # the largest disparity the images hold, if above the network's 96 px
 hints: true
+optimize:                # inference transforms of the loaded network (mestereo.models.inference.optimize_for_inference),
+  channels_last: true    #   the disparities the same within float tolerance (docs/speed_network.md)
+  fold_batchnorm: false  # BatchNorm is folded into the convolutions on the fly in inference anyway; folding the
+                         #   parameters themselves would change what adapt=true fine-tunes
+  bf16: false            # bfloat16 autocast (true, or auto: only where the CPU or GPU has native bf16): moves the
+                         #   disparities (docs/speed_network.md), so off

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping
 from typing import Any
 
@@ -154,17 +155,18 @@ class Du2CNN(nn.Module):
             nn.init.zeros_(self.decoder.head.bias)  # the coarse disparity is the starting point
 
     def forward(self, pair: torch.Tensor) -> torch.Tensor:
-        return self.sequence(pair)[-1]
+        return self.sequence(pair, estimates=False)[-1]
 
-    def sequence(self, pair: torch.Tensor) -> list[torch.Tensor]:
+    def sequence(self, pair: torch.Tensor, estimates: bool = True) -> list[torch.Tensor]:
         """Every estimate ``(B, 1, H, W)`` in pixels, coarsest first and the output last (one, unless a
-        ``matching`` head refines iteratively): what deep supervision trains on."""
+        ``matching`` head refines iteratively): what deep supervision trains on. ``estimates=False``:
+        the output alone (the coarser estimates are not upsampled), a list of one."""
         check_pair(pair)
         dtype = next(self.parameters()).dtype
         if pair.dtype != dtype:  # the convolutions need the weights' dtype
-            return [d.to(pair.dtype) for d in self.sequence(pair.to(dtype))]
+            return [d.to(pair.dtype) for d in self.sequence(pair.to(dtype), estimates)]
         if self.matching is not None:
-            return self._match(pair)
+            return self._match(pair, estimates)
         h, w = pair.shape[-2:]
         views = pad_to_multiple(pair, 32).transpose(0, 1).flatten(0, 1)  # (2B, 3, H', W'): lefts, then rights
         # Channels-last runs the convolutions and resizes without layout conversions (much faster on CPU).
@@ -180,25 +182,32 @@ class Du2CNN(nn.Module):
         relative = self.decoder(features, coarse)
         return [(crop_to(relative, h, w) * scale).contiguous()]
 
-    def _match(self, pair: torch.Tensor) -> list[torch.Tensor]:
+    def _match(self, pair: torch.Tensor, estimates: bool = True) -> list[torch.Tensor]:
         h, w = pair.shape[-2:]
         padded = pad_to_multiple(pair, 32)
+        hints, worker = None, None
+        if self.hint_matcher is not None and self.hints:
+            # the classical matcher (OpenCV, which releases the GIL) runs beside the encoder: same result, less wait
+            worker = _Background(self._hints, pair)
         views = padded.transpose(0, 1).flatten(0, 1).contiguous(memory_format=torch.channels_last)
         left, right = self.encoder_inputs(views).chunk(2)
         pairs = self.encoder.views(left, right)
         context = self.decoder.features(self.encoder.fuse(pairs)[1:])
         own = len(self.matching.extractors) > 0
-        hints = None
-        if self.hint_matcher is not None and self.hints:
-            with torch.no_grad():
-                hints = self.hint_matcher(pair.float()).to(pair.dtype)
+        if worker is not None:
+            hints = worker.result().to(pair.dtype)
             if self.training:
                 hints = drop_hints(hints, self.hint_keep, self.hint_none)
             hints = F.pad(hints, (0, padded.shape[-1] - w, 0, padded.shape[-2] - h), value=float("nan"))
-        outputs = self.matching(padded[:, 0], padded[:, 1], context, hints, None if own else pairs[:2])
+        outputs = self.matching(padded[:, 0], padded[:, 1], context, hints, None if own else pairs[:2],
+                                estimates=estimates)
         last = len(outputs) - 1
         # disparities are >= 0: the output is clamped, the estimates deep supervision sees are not
         return [crop_to(d.clamp(min=0) if i == last else d, h, w).contiguous() for i, d in enumerate(outputs)]
+
+    def _hints(self, pair: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return self.hint_matcher(pair.float())
 
     def encoder_inputs(self, views: torch.Tensor) -> torch.Tensor:
         """What the encoders see, ``(2B, C, H, W)`` for the views ``(2B, 3, H, W)`` (left images first)."""
@@ -218,6 +227,28 @@ class Du2CNN(nn.Module):
             std = clues.std(dim=(0, 2, 3, 4), keepdim=True)
             parts.append(((clues - mean) / (std + 1e-6)).flatten(0, 1))
         return torch.cat(parts, dim=1) if len(parts) > 1 else parts[0]
+
+
+class _Background:
+    """``fn(*args)`` started in a thread at once; :meth:`result` waits for it (and raises what it raised)."""
+
+    def __init__(self, fn, *args) -> None:
+        self._out, self._error = None, None
+
+        def run() -> None:
+            try:
+                self._out = fn(*args)
+            except BaseException as error:  # handed to the caller in result()
+                self._error = error
+
+        self._thread = threading.Thread(target=run, daemon=True)
+        self._thread.start()
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._out
 
 
 def _plain(options: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -96,8 +96,10 @@ class MatchingHead(nn.Module):
         self.hint_width = float(hint_width)
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, context: torch.Tensor,
-                hints: torch.Tensor | None = None, features: list[torch.Tensor] | None = None) -> list[torch.Tensor]:
-        """``features``: ``[(left 1/2, right 1/2), (left 1/4, right 1/4)]`` when the head has no extractor."""
+                hints: torch.Tensor | None = None, features: list[torch.Tensor] | None = None,
+                estimates: bool = True) -> list[torch.Tensor]:
+        """``features``: ``[(left 1/2, right 1/2), (left 1/4, right 1/4)]`` when the head has no extractor;
+        ``estimates=False``: the output alone, ``[full]`` (the coarser estimates are not upsampled)."""
         if hints is not None and not self.guided:
             raise ValueError("hints given to a matching head built with guided=False")
         if (features is None) != bool(len(self.extractors)):
@@ -130,9 +132,11 @@ class MatchingHead(nn.Module):
             trust = torch.sigmoid(F.interpolate(self.trust(features), scale_factor=2.0, mode="bilinear",
                                                 align_corners=False))
             full = torch.where(torch.isfinite(hints), full + trust * (hints.nan_to_num(0.0) - full), full)
+        if not estimates:
+            return [full]
         size = full.shape[-2:]
-        estimates = [soft_argmax(logits), coarse, *steps] if self.training else [coarse, *steps]
-        upsampled = [4 * F.interpolate(d, size=size, mode="bilinear", align_corners=False) for d in estimates]
+        coarser = [soft_argmax(logits), coarse, *steps] if self.training else [coarse, *steps]
+        upsampled = [4 * F.interpolate(d, size=size, mode="bilinear", align_corners=False) for d in coarser]
         return [*upsampled, full]
 
 

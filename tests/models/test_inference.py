@@ -161,3 +161,22 @@ def test_pretrained_builder_optimize_key_gives_the_same_disparities():
         plain = pretrained_du2cnn(scale=0.67)(pair)
         fast = pretrained_du2cnn(scale=0.67, optimize=True)(pair)
     torch.testing.assert_close(fast, plain, atol=1e-4, rtol=1e-5)
+
+
+@pytest.mark.parametrize("backend", ["du2cnn", "du2cnn_guided"])
+def test_the_apps_backends_run_the_inference_options_of_their_config(backend):
+    pytest.importorskip("cv2")
+    from hydra.utils import instantiate
+
+    from mestereo.config import compose
+
+    cfg = compose([f"backend={backend}"])
+    assert cfg.backend.optimize.bf16 is False  # bfloat16 moves the disparities: off by default
+    fast = instantiate(cfg.backend)
+    plain = instantiate(compose([f"backend={backend}", "backend.optimize=false"]).backend)
+    weights = [p for p in fast.parameters() if p.ndim == 4]
+    assert weights and all(p.is_contiguous(memory_format=torch.channels_last) for p in weights)
+    assert not isinstance(fast, Autocast)
+    pair = torch.rand(1, 2, 3, 40, 72, generator=torch.Generator().manual_seed(13))
+    with torch.inference_mode():
+        torch.testing.assert_close(fast(pair), plain(pair), atol=1e-4, rtol=1e-5)
