@@ -30,3 +30,20 @@ fit:
     snr: 1.0
     confidence: 1.0
   preset_path: null      # also write the preset here (e.g. conf/fusion/confident.yaml)
+
+# fusion=learned: fit the network of mestereo.fusion.learned.LearnedFusion instead (conf/fusion/learned.yaml
+# was made this way); the scenes' size, seeds and lightings are the fit: keys above.
+learned:
+  scenes: 64             # training scenes
+  validation: 24         # held-out scenes that choose between the objectives and blends
+  exposures: [2, 3, 4, 5]
+  steps: 150
+  batch: 8               # scenes per step
+  crop: [64, 96]         # a random window of each (null: whole scenes)
+  lr: 5.0e-3
+  temperature: 0.5
+  epe_weight: 0.05
+  objectives: [mixture, oracle_ce]    # each fitted from the same start; the best on the held-out scenes is kept
+  methods: [median, mean]
+  name: learned_fusion_sgbm   # file name of the weights (<name>.safetensors and <name>.json)
+  weights_path: null     # also copy the weights (and their JSON) here, e.g. mestereo/weights/learned_fusion_sgbm.safetensors

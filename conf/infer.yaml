@@ -11,7 +11,10 @@ defaults:
   - _self_
 
 infer:
-  ply_hdr_colors: false  # also store the radiance of each point in the PLY (float hdr_red, hdr_green, hdr_blue)
+  ply_hdr_colors: false
+  # the point cloud keeps the pixels whose fused_confidence (the fusion's estimate that the pixel is right,
+  # 0 where no exposure matched and the fill made the value) is at least this; 0 keeps every pixel
+  min_confidence: 0.5  # also store the radiance of each point in the PLY (float hdr_red, hdr_green, hdr_blue)
   # Larger images are refused with their estimated peak memory (mestereo.apps.tiling), or with tile=true run
   # through the backend in windows of at most this size: SGBM in full-width strips, others in tiles
   max_megapixels: 8.0    # null: no limit

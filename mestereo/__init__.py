@@ -34,6 +34,7 @@ _EXPORTS: dict[str, str] = {
     # fusions
     "DisparityFusion": "mestereo.fusion.disparity_fusion",
     "ExposureFusion": "mestereo.fusion.exposure_fusion",
+    "LearnedFusion": "mestereo.fusion.learned",
     # networks
     "MonoDepthClues": "mestereo.models.mono",
     "DualEncoder": "mestereo.models.dual_encoder",

@@ -16,4 +16,4 @@ median_kernel: 3
 method: median
 response: srgb
 learnable: false
-fill: false
+fill: true       # what no exposure matched, filled edge-aware from the left images (false: NaN holes)

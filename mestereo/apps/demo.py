@@ -5,7 +5,8 @@ for OpenCV SGBM), the disparity fusion, the Mertens fusion of the left images an
 (``fused_radiance.hdr``, ``.exr`` with the ``hdr`` extra, a tone-mapped ``.png``; ``+hdr=robertson`` merges
 with Robertson's method); everything goes into
 Hydra's output folder and the table (EPE, bad-2, density of every exposure and of the fused map; holes count as bad) is
-printed. Everything comes from the config, so ``mestereo demo backend=... fusion=...`` works.
+printed. Beside the fused disparity go its confidence (``fused_confidence.pfm`` and ``.png``, see
+:mod:`mestereo.apps.infer`). Everything comes from the config, so ``mestereo demo backend=... fusion=...`` works.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import torch
 from omegaconf import DictConfig
 
 from mestereo.apps.errors import reporting_user_errors
+from mestereo.apps.infer import confidence_of, write_confidence
 from mestereo.apps.io import choice, open_dataset, output_dir, write_map_pfm, write_radiance, write_scene_pictures
 from mestereo.config import config_dir
 from mestereo.errors import UserError, user_input
@@ -61,6 +63,7 @@ def run(cfg: DictConfig) -> list[dict[str, object]]:
 
     out = output_dir()
     write_map_pfm(out / "fused_disparity.pfm", result.fused)
+    write_confidence(out, confidence_of(result))
     write_scene_pictures(out, result)
     write_radiance(out, result, hdr.get("exr"))
     columns = ["method", *(key for key, _ in DEMO_COLUMNS)]

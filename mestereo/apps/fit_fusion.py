@@ -24,16 +24,19 @@ from mestereo.config import config_dir
 from mestereo.data import ProceduralStereo
 from mestereo.evaluation.tables import write_csv
 from mestereo.fusion.disparity_fusion import DisparityFusion
-from mestereo.fusion.fit import FusionSample, fit_fusion, fusion_error
+from mestereo.fusion.fit import FusionSample, fit_fusion, fit_learned_fusion, fusion_error, learned_samples
 from mestereo.pipeline import StereoFusionPipeline
 
 EXPONENTS = ("contrast", "exposure", "consistency", "snr", "confidence")
 
 
-def scene_settings(cfg: DictConfig, index: int) -> dict:
-    """The capture condition of scene ``index``: the options cycle at different periods, so they mix."""
+def scene_settings(cfg: DictConfig, index: int, exposures=None) -> dict:
+    """The capture condition of scene ``index``: the options cycle at different periods, so they mix.
+
+    ``exposures``: the exposure counts to cycle through (default ``fit.exposures``)."""
     f = cfg.fit
-    n = f.exposures[index % len(f.exposures)]
+    exposures = f.exposures if exposures is None else exposures
+    n = exposures[index % len(exposures)]
     spacing = f.ev_spacings[(index // 2) % len(f.ev_spacings)]
     evs = torch.linspace(-spacing, spacing, n).tolist()  # the bracket spans +-spacing stops
     stops = f.lighting_stops[0] + (f.lighting_stops[1] - f.lighting_stops[0]) * ((index * 7) % 11) / 10
@@ -45,13 +48,15 @@ def scene_settings(cfg: DictConfig, index: int) -> dict:
     }
 
 
-def make_samples(cfg: DictConfig, backend: torch.nn.Module, first: int, count: int, desc: str) -> list[FusionSample]:
+def make_samples(
+    cfg: DictConfig, backend: torch.nn.Module, first: int, count: int, desc: str, exposures=None
+) -> list[FusionSample]:
     """Render ``count`` scenes from seed ``fit.seed + first`` and match every exposure with ``backend``."""
     pipe = StereoFusionPipeline(backend, DisparityFusion())
     samples = []
     for i in tqdm(range(first, first + count), desc=desc, unit="scene"):
         item = ProceduralStereo(length=1, height=cfg.fit.height, width=cfg.fit.width,
-                                seed=cfg.fit.seed + i, **scene_settings(cfg, i))[0]
+                                seed=cfg.fit.seed + i, **scene_settings(cfg, i, exposures))[0]
         stack = item["stereo"][None]
         with torch.no_grad():
             left, right = pipe.per_exposure(stack)[0], pipe.per_exposure_right(stack)[0]
@@ -78,12 +83,144 @@ def preset_yaml(fusion: DisparityFusion, command: str, scores: dict[str, float])
         f"method: {fusion.method}",
         f"response: {fusion.response}",
         "learnable: false",
-        "fill: false",
+        "fill: true       # what no exposure matched, filled edge-aware from the left images (false: NaN holes)",
     ]
     return "\n".join(lines) + "\n"
 
 
-def run(cfg: DictConfig) -> DisparityFusion:
+def is_learned(cfg: DictConfig) -> bool:
+    """Whether the configured fusion is a :class:`~mestereo.fusion.learned.LearnedFusion`."""
+    return str(cfg.fusion.get("_target_", "")).endswith("LearnedFusion")
+
+
+def learned_preset_yaml(cfg: DictConfig, method: str, command: str, scores: dict[str, float], name: str) -> str:
+    """The fitted learned fusion as a config of the ``fusion`` group."""
+    f = cfg.fusion
+    return "\n".join([
+        "# The learned fusion (mestereo.fusion.learned.LearnedFusion): a small CNN shared by the exposures,",
+        "# with the confidence measures as its inputs, fitted on procedural scenes by:",
+        f"#   {command}",
+        "# bad-2 (holes count as bad) on the held-out procedural scenes: "
+        + ", ".join(f"{k} {v:.4f}" for k, v in scores.items()),
+        "_target_: mestereo.fusion.learned.LearnedFusion",
+        f"weights: {name}",
+        f"consistency: {str(bool(f.consistency)).lower()}",
+        f"method: {method}",
+        "residual: false",
+        f"channels: [{', '.join(str(int(c)) for c in f.channels)}]",
+        f"window: {int(f.window)}",
+        f"response: {f.response}",
+        f"sigma: {float(f.sigma)}",
+        f"tau: {float(f.tau)}",
+        "fill: true       # what no exposure matched, filled edge-aware from the left images",
+        f"fill_sigma: {float(f.fill_sigma)}",
+    ]) + "\n"
+
+
+def run_learned(cfg: DictConfig) -> torch.nn.Module:
+    """Fit a :class:`~mestereo.fusion.learned.LearnedFusion`'s network on procedural scenes; returns the best."""
+    import json
+    import platform
+    import time
+
+    from omegaconf import OmegaConf
+    from safetensors.torch import save_file
+
+    torch.manual_seed(cfg.seed)
+    lc = cfg.learned
+    start = time.perf_counter()
+    backend = instantiate(cfg.backend)
+    train = make_samples(cfg, backend, 0, lc.scenes, "matching training scenes", lc.exposures)
+    held_out = make_samples(cfg, backend, lc.scenes, lc.validation, "matching validation scenes", lc.exposures)
+    out = output_dir()
+    base = {**OmegaConf.to_container(cfg.fusion, resolve=True), "weights": None, "fill": False}
+    base.pop("_target_", None)
+    template = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base})
+    prepared = learned_samples(template, train)
+    scores, curve, best, best_score, best_label = {}, [], None, float("inf"), None
+    confident = instantiate({**OmegaConf.to_container(OmegaConf.load(config_dir() / "fusion" / "confident.yaml")),
+                             "fill": False})
+    scores["confident"] = fusion_error(confident, held_out, cfg.fit.threshold)
+    print(f"confident preset: held-out bad-{cfg.fit.threshold:g} {scores['confident']:.4f}", flush=True)
+    for objective in lc.objectives:
+        torch.manual_seed(cfg.seed)
+        fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base})
+        bar = tqdm(total=lc.steps, desc=f"fitting the learned fusion ({objective})", unit="step")
+
+        def step(i: int, loss: float, objective=objective, bar=bar) -> None:
+            curve.append({"objective": objective, "step": i, "loss": loss})
+            bar.set_postfix(loss=f"{loss:.4f}")
+            bar.update()
+
+        fit_learned_fusion(fusion, prepared, lc.steps, lc.lr, lc.batch, objective, cfg.fit.threshold,
+                           lc.temperature, lc.epe_weight, cfg.seed, step, lc.crop)
+        bar.close()
+        write_csv(out / "fit_curve.csv", curve, ["objective", "step", "loss"])
+        for method in lc.methods:
+            fusion.method = method
+            score = fusion_error(fusion, held_out, cfg.fit.threshold)
+            label = f"{objective} {method}"
+            scores[label] = score
+            print(f"{label}: held-out bad-{cfg.fit.threshold:g} {score:.4f}", flush=True)
+            if score < best_score:
+                best_score, best_label = score, label
+                best = {k: v.detach().clone() for k, v in fusion.state_dict().items()}
+        # what is measured is on disk as it comes
+        (out / "scores.json").write_text(json.dumps(scores, indent=2) + "\n")
+    objective, method = best_label.split()
+    command = "mestereo fit_fusion " + " ".join(a for a in sys.argv[1:] if not a.startswith("hydra."))
+    name = str(lc.name)
+    weights = out / f"{name}.safetensors"
+    save_file(best, str(weights))
+    info = {
+        "learned_fusion": {**base, "method": method, "fill": True},
+        "command": command.strip(),
+        "objective": objective,
+        "backend": OmegaConf.to_container(cfg.backend, resolve=True),
+        "data": {
+            "generator": "mestereo.data.ProceduralStereo",
+            "train_scenes": int(lc.scenes),
+            "validation_scenes": int(lc.validation),
+            "seeds": [int(cfg.fit.seed), int(cfg.fit.seed + lc.scenes + lc.validation - 1)],
+            "size": [int(cfg.fit.height), int(cfg.fit.width)],
+            "lightings": list(cfg.fit.lightings),
+            "lighting_stops": list(cfg.fit.lighting_stops),
+            "responses": list(cfg.fit.responses),
+            "ev_spacings": list(cfg.fit.ev_spacings),
+            "exposures": list(lc.exposures),
+        },
+        "fit": {k: OmegaConf.to_container(lc, resolve=True)[k] for k in ("steps", "lr", "batch", "crop", "temperature",
+                                                                        "epe_weight", "objectives", "methods")},
+        "scores": {"metric": f"bad-{cfg.fit.threshold:g} on the held-out procedural scenes, holes count as bad",
+                   **{k: round(v, 5) for k, v in scores.items()}},
+        "chosen": best_label,
+        "parameters": int(sum(v.numel() for v in best.values())),
+        "minutes": round((time.perf_counter() - start) / 60, 2),
+        "machine": f"{platform.machine()}, {torch.get_num_threads()} torch thread(s), torch {torch.__version__}",
+    }
+    (out / f"{name}.json").write_text(json.dumps(info, indent=2) + "\n")
+    text = learned_preset_yaml(cfg, method, command.strip(), scores, name)
+    (out / "learned.yaml").write_text(text)
+    if lc.weights_path:
+        from pathlib import Path
+
+        target = Path(lc.weights_path)
+        target.write_bytes(weights.read_bytes())
+        target.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
+    if cfg.fit.preset_path:
+        with open(cfg.fit.preset_path, "w") as f:
+            f.write(text)
+    print(text)
+    print(f"mestereo fit_fusion: chose {best_label} (held-out bad-{cfg.fit.threshold:g} {best_score:.4f}); "
+          f"wrote {weights}")
+    fusion.load_state_dict(best)
+    fusion.method = method
+    return fusion
+
+
+def run(cfg: DictConfig) -> torch.nn.Module:
+    if is_learned(cfg):
+        return run_learned(cfg)
     torch.manual_seed(cfg.seed)
     backend = instantiate(cfg.backend)
     train = make_samples(cfg, backend, 0, cfg.fit.scenes, "matching training scenes")

@@ -11,7 +11,10 @@ image (PNG), an overview, the left view's radiance map when the exposure times a
 ``exposures.txt``, see :mod:`mestereo.data.folder`; ``fused_radiance.hdr``, ``.exr`` with the ``hdr``
 extra, a tone-mapped ``.png``; ``hdr=robertson`` merges with Robertson's method), and with a calibration
 the depth (PFM, in the baseline's unit) and a coloured point cloud (PLY; ``infer.ply_hdr_colors=true``
-adds the radiance as float colours) — the RGB-D a 3D HDR display needs.
+adds the radiance as float colours) — the RGB-D a 3D HDR display needs. Beside the fused disparity goes
+its confidence (``fused_confidence.pfm`` and a grey ``.png``: the fusion's own estimate that a pixel is
+right, :func:`~mestereo.fusion.holes.fused_confidence`, 0 where no exposure matched and the fill made the
+value); the point cloud keeps the pixels whose confidence is at least ``infer.min_confidence``.
 """
 
 from __future__ import annotations
@@ -53,10 +56,29 @@ def camera(calib: Mapping[str, object]) -> dict[str, object]:
     return out
 
 
+def confidence_of(result: SceneResult) -> torch.Tensor:
+    """The fused map's confidence ``(1, H, W)`` in [0, 1] (:func:`~mestereo.fusion.holes.fused_confidence`)."""
+    from mestereo.fusion.holes import fused_confidence
+
+    return fused_confidence(result.disparities[None], result.weights[None], result.fused[None])[0]
+
+
+def write_confidence(folder: Path, confidence: torch.Tensor) -> list[Path]:
+    """``fused_confidence.pfm`` and its grey picture ``fused_confidence.png`` (black 0, white 1)."""
+    from mestereo.evaluation import visualize as vis
+
+    return [write_map_pfm(folder / "fused_confidence.pfm", confidence),
+            vis.write_png(folder / "fused_confidence.png", vis.grey(confidence))]
+
+
 def write_outputs(
-    folder: Path, result: SceneResult, ply_hdr_colors: bool = False, exr: bool | None = None
+    folder: Path, result: SceneResult, ply_hdr_colors: bool = False, exr: bool | None = None,
+    min_confidence: float = 0.0,
 ) -> list[Path]:
     """Every output of one scene; returns the files written.
+
+    The point cloud holds the pixels whose :func:`confidence_of` is at least ``min_confidence`` (0: every
+    pixel with a disparity).
 
     With ``result.radiance`` (:func:`~mestereo.evaluation.scene.with_radiance`) also ``fused_radiance.hdr``,
     ``.exr`` (``exr``: ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``,
@@ -66,26 +88,40 @@ def write_outputs(
         with user_input(f"scene {result.name}"):
             check_depth_range(result.fused, result.calib, "calibration")
     written = [write_map_pfm(folder / "fused_disparity.pfm", result.fused)]
+    confidence = confidence_of(result)
+    written += write_confidence(folder, confidence)
     written += write_scene_pictures(folder, result)
     written += write_radiance(folder, result, exr)
     if result.calib is not None:
         c = camera(result.calib)
         depth = disparity_to_depth(result.fused[None], c["baseline"], c["focal"], c["doffs"])[0]
         written.append(write_map_pfm(folder / "depth.pfm", depth))
-        points, colors = disparity_to_points(result.fused[None], result.fused_image[None], c)
+        kept = torch.where(confidence >= min_confidence, result.fused, torch.full_like(result.fused, float("nan")))
+        points, colors = disparity_to_points(kept[None], result.fused_image[None], c)
         path = folder / "point_cloud.ply"
         radiance = result.radiance.permute(1, 2, 0)[None] if ply_hdr_colors and result.radiance is not None else None
         count = write_ply(path, points, colors, hdr_colors=radiance)
         written.append(path)
-        print(f"{result.name}: {count} points in {path.name}")
+        print(f"{result.name}: {count} points in {path.name} (confidence >= {min_confidence:g})")
     else:
         print(f"{result.name}: no calibration, so no depth.pfm or point_cloud.ply "
               "(add a calib.txt with baseline, cam0 or focal, and doffs)")
     return written
 
 
+def min_confidence(cfg: DictConfig) -> float:
+    """``infer.min_confidence`` in [0, 1], or a :class:`~mestereo.errors.UserError`."""
+    from mestereo.errors import UserError
+
+    value = cfg.infer.get("min_confidence", 0.0)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
+        raise UserError(f"infer.min_confidence={value}: give a number in [0, 1]")
+    return float(value)
+
+
 def run(cfg: DictConfig) -> Path:
     """Infer on ``cfg``'s input; returns the output folder."""
+    keep = min_confidence(cfg)
     scenes = open_dataset(cfg)
     count = len(scenes)
     pipeline, image_fusion = build_method(cfg)
@@ -97,7 +133,8 @@ def run(cfg: DictConfig) -> Path:
         fitted = fit_to_memory(pipeline, item, cfg.infer, choice("backend"))
         result = with_radiance(run_scene(fitted, image_fusion, item, cfg.device, cfg.get("adapt")), hdr)
         write_outputs(out if count == 1 else out / scene_folder(i, result.name), result,
-                      ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"))
+                      ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"),
+                      min_confidence=keep)
     print(f"wrote {out}")
     return out
 

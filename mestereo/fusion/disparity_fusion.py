@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import weakref
+
 import torch
 from torch import nn
 
 from mestereo._checks import check_float, check_range, check_same_sizes, check_shape, check_tensor
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
-from mestereo.fusion.holes import fill_across_exposures, push_pull_fill
+from mestereo.fusion.holes import fill_across_exposures, fill_holes
 from mestereo.fusion.measures import _check_kernel, contrast_weight, well_exposedness
 from mestereo.fusion.parameters import PositiveScalar, check_real
 from mestereo.fusion.pyramid import pyramid_blend
@@ -76,7 +78,11 @@ class DisparityFusion(nn.Module):
         tau: tolerance (px) of the left–right check.
         window: box size of the SNR statistics and of the matcher confidence.
         response: camera response assumed by the SNR noise model (``"srgb"`` or ``"gamma"``).
-        fill: fill the pixels no exposure has (push–pull from their surroundings) instead of NaN.
+        fill: fill the pixels no exposure has instead of NaN: edge-aware from the left images
+            (:func:`~mestereo.fusion.holes.fill_holes`, guided by their mean grey level) when the blend knows
+            them (``images=`` to :meth:`blend`, or the images of the :meth:`weights` call that made the very
+            weights it blends, as in :class:`~mestereo.StereoFusionPipeline`), else a plain push–pull.
+        fill_sigma: colour tolerance (grey levels in [0, 1]) of the edge-aware fill.
         method: ``"pyramid"``, the paper's Laplacian-pyramid blend (equation 4), or ``"median"``, the
             per-pixel weighted median of the exposures (:func:`~mestereo.fusion.weights.weighted_median`:
             it picks one exposure's value where they disagree instead of averaging them; ``levels``
@@ -105,8 +111,11 @@ class DisparityFusion(nn.Module):
         response: str = "srgb",
         fill: bool = False,
         method: str = "pyramid",
+        fill_sigma: float = 0.1,
     ) -> None:
         super().__init__()
+        if not check_real(fill_sigma, "fill_sigma") > 0:
+            raise ValueError(f"fill_sigma must be positive, got {fill_sigma!r}")
         check_response(response)
         if method not in ("pyramid", "median"):
             raise ValueError(f"method must be 'pyramid' or 'median', got {method!r}")
@@ -132,7 +141,14 @@ class DisparityFusion(nn.Module):
         self.window = window
         self.response = response
         self.fill = fill
+        self.fill_sigma = float(fill_sigma)
         self.method = method
+        self._guide: tuple[weakref.ref, torch.Tensor] | None = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_guide"] = None  # a weak reference does not pickle; the guide belongs to one call
+        return state
 
     @property
     def needs_right(self) -> bool:
@@ -170,22 +186,40 @@ class DisparityFusion(nn.Module):
             measures.append(valid_density(disparities, self.window))
             exponents.append(self.confidence.exponent(dt))
         if not measures:
-            return combine_weights([], [], valid=disparities.isfinite())
-        return combine_weights(measures, exponents, valid=valid)
+            weights = combine_weights([], [], valid=disparities.isfinite())
+        else:
+            weights = combine_weights(measures, exponents, valid=valid)
+        if self.fill and not torch.compiler.is_compiling():
+            # the guide of the edge-aware fill, for the blend of exactly these weights
+            self._guide = (weakref.ref(weights), images.detach())
+        return weights
 
-    def _single(self, disparities: torch.Tensor) -> torch.Tensor:
+    def _fill(self, fused: torch.Tensor, known: torch.Tensor, weights: torch.Tensor | None,
+              images: torch.Tensor | None) -> torch.Tensor:
+        guide = self._guide
+        if images is None and guide is not None and weights is not None and guide[0]() is weights:
+            images = guide[1]
+        if images is not None and not torch.compiler.is_compiling() and (fused.is_meta or bool(known.all())):
+            images = None  # nothing to fill (or no values to look at): the plain fill is exact
+        return fill_holes(fused, known, images, self.fill_sigma)
+
+    def _single(self, disparities: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
         # one exposure: nothing to weigh, its map is the result
         out = disparities[:, 0]
-        return push_pull_fill(out, out.isfinite()) if self.fill else out
+        return self._fill(out, out.isfinite(), None, images) if self.fill else out
 
-    def blend(self, disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-        """Pyramid blend of ``disparities (B, N, 1, H, W)`` with ``weights`` from :meth:`weights`."""
+    def blend(
+        self, disparities: torch.Tensor, weights: torch.Tensor, images: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Pyramid blend of ``disparities (B, N, 1, H, W)`` with ``weights`` from :meth:`weights`.
+
+        ``images`` (the left images ``(B, N, 3, H, W)``) guide the edge-aware ``fill``; see ``fill``."""
         if disparities.shape[1] == 1:
-            return self._single(disparities)
+            return self._single(disparities, images)
         if self.method == "median":
             # as the pyramid blend: disparities are >= 0, a negative input fuses to 0
             fused = weighted_median(disparities, weights).clamp_min(0)
-            return push_pull_fill(fused, fused.isfinite()) if self.fill else fused
+            return self._fill(fused, fused.isfinite(), weights, images) if self.fill else fused
         # the Laplacian blend can overshoot below 0 next to strong edges: disparities stay >= 0
         if _all_valid(disparities):
             return pyramid_blend(disparities, weights, self.levels).clamp_min(0)
@@ -193,7 +227,7 @@ class DisparityFusion(nn.Module):
         fused = pyramid_blend(fill_across_exposures(disparities, valid, weights), weights, self.levels).clamp_min(0)
         any_valid = valid.any(1)
         if self.fill:
-            return push_pull_fill(fused, any_valid)
+            return self._fill(fused, any_valid, weights, images)
         return torch.where(any_valid, fused, torch.full_like(fused, float("nan")))
 
     def forward(
@@ -201,5 +235,5 @@ class DisparityFusion(nn.Module):
     ) -> torch.Tensor:
         if disparities.shape[1:2] == (1,) and disparities.ndim == 5:
             _check_inputs(disparities, images, disparities_right)
-            return self._single(disparities)
-        return self.blend(disparities, self.weights(disparities, images, disparities_right))
+            return self._single(disparities, images)
+        return self.blend(disparities, self.weights(disparities, images, disparities_right), images)

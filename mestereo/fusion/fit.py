@@ -96,3 +96,158 @@ def fit_fusion(
         if on_step is not None:
             on_step(step, history[-1])
     return history
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The learned fusion (mestereo.fusion.learned.LearnedFusion): its network is fitted on precomputed inputs.
+
+#: Objectives of :func:`fit_learned_fusion`.
+OBJECTIVES = ("mixture", "blend", "oracle_ce")
+
+
+@dataclass
+class LearnedSample:
+    """One scene ready for fitting the learned fusion: its inputs computed once (no batch dimension).
+
+    Attributes:
+        features: ``(N, C, H, W)`` :func:`~mestereo.fusion.learned.fusion_features`.
+        disparities: ``(N, 1, H, W)``, NaN holes.
+        gt: ``(1, H, W)``, NaN unknown.
+    """
+
+    features: torch.Tensor
+    disparities: torch.Tensor
+    gt: torch.Tensor
+
+
+def learned_samples(fusion: nn.Module, samples: Sequence[FusionSample]) -> list[LearnedSample]:
+    """The network inputs of ``fusion`` (a :class:`~mestereo.fusion.learned.LearnedFusion`) for every sample."""
+    from mestereo.fusion.learned import fusion_features
+
+    out = []
+    with torch.no_grad():
+        for s in samples:
+            right = s.disparities_right[None] if fusion.consistency and s.disparities_right is not None else None
+            f = fusion_features(s.disparities[None], s.images[None], right, fusion.window, fusion.response,
+                                fusion.sigma, fusion.tau)[0]
+            out.append(LearnedSample(f, s.disparities, s.gt))
+    return out
+
+
+def learned_loss(
+    weights: torch.Tensor,
+    disparities: torch.Tensor,
+    gt: torch.Tensor,
+    objective: str = "mixture",
+    threshold: float = 2.0,
+    temperature: float = 0.5,
+    epe_weight: float = 0.05,
+) -> torch.Tensor:
+    """The fitting objective of the learned fusion on one scene: ``weights``, ``disparities`` ``(N, 1, H, W)``,
+    ``gt`` ``(1, H, W)`` -> scalar, over the pixels with known ground truth where some exposure is valid.
+
+    - ``"mixture"``: the expected per-exposure cost under the weights, ``sum_k w_k c_k`` with
+      ``c_k = sigmoid((|d_k - gt| - t) / T) + epe_weight |d_k - gt|`` (a differentiable bad-``t`` plus EPE of
+      the exposure the weights pick, as the weighted median does);
+    - ``"blend"``: the same cost of the weighted mean of the exposures;
+    - ``"oracle_ce"``: cross-entropy towards the per-pixel oracle exposure (the one closest to the ground
+      truth), on the pixels where the exposures' errors differ by more than 1 px.
+
+    Example:
+        >>> d = torch.tensor([1.0, 5.0]).view(2, 1, 1, 1)
+        >>> w = torch.tensor([0.0, 1.0]).view(2, 1, 1, 1)
+        >>> round(learned_loss(w, d, torch.full((1, 1, 1), 5.0), temperature=0.01, epe_weight=0.0).item(), 4)
+        0.0
+    """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+    valid = disparities.isfinite()
+    known = gt.isfinite() & valid.any(0)
+    if not bool(known.any()):
+        return weights.sum() * 0
+    target = torch.where(gt.isfinite(), gt, torch.zeros_like(gt))
+    err = (torch.where(valid, disparities, torch.zeros_like(disparities)) - target).abs()
+    if objective == "blend":
+        w = torch.where(valid, weights, torch.zeros_like(weights))
+        fused = (w * torch.where(valid, disparities, torch.zeros_like(disparities))).sum(0)
+        fused = fused / w.sum(0).clamp_min(1e-12)
+        e = (fused - target).abs()
+        cost = torch.sigmoid((e - threshold) / temperature) + epe_weight * e
+        return cost[known].mean()
+    if objective == "mixture":
+        cost = torch.sigmoid((err - threshold) / temperature) + epe_weight * err
+        cost = torch.where(valid, cost, torch.zeros_like(cost))
+        return (weights * cost).sum(0)[known].mean()
+    big = torch.where(valid, err, torch.full_like(err, float("inf")))
+    best = big.argmin(0, keepdim=True)
+    spread = big.amin(0) + 1.0 < torch.where(valid, err, torch.full_like(err, -1.0)).amax(0)
+    informative = known & spread
+    if not bool(informative.any()):
+        return weights.sum() * 0
+    picked = weights.gather(0, best)[0].clamp_min(1e-12)
+    return -picked.log()[informative].mean()
+
+
+def _window(sample: LearnedSample, crop: Sequence[int] | None, generator: torch.Generator) -> LearnedSample:
+    """A random ``crop`` window of ``sample`` (all of it where it is smaller)."""
+    if crop is None:
+        return sample
+    h, w = sample.gt.shape[-2:]
+    ch, cw = min(int(crop[0]), h), min(int(crop[1]), w)
+    y = int(torch.randint(0, h - ch + 1, (1,), generator=generator))
+    x = int(torch.randint(0, w - cw + 1, (1,), generator=generator))
+    cut = lambda t: t[..., y : y + ch, x : x + cw]  # noqa: E731
+    return LearnedSample(cut(sample.features), cut(sample.disparities), cut(sample.gt))
+
+
+def fit_learned_fusion(
+    fusion: nn.Module,
+    samples: Sequence[LearnedSample],
+    steps: int = 300,
+    lr: float = 3e-3,
+    batch: int = 8,
+    objective: str = "mixture",
+    threshold: float = 2.0,
+    temperature: float = 0.5,
+    epe_weight: float = 0.05,
+    seed: int = 0,
+    on_step: Callable[[int, float], None] | None = None,
+    crop: Sequence[int] | None = None,
+) -> list[float]:
+    """Fit the network of a :class:`~mestereo.fusion.learned.LearnedFusion` with Adam on precomputed samples.
+
+    Every step draws ``batch`` scenes (a seeded generator: deterministic), from each a random window of
+    ``crop = (height, width)`` (the whole scene where it is smaller, or with ``None``), and averages
+    :func:`learned_loss` over them; the learning rate decays by cosine to a tenth.
+
+    Returns:
+        the objective at every step.
+    """
+    from mestereo.fusion.learned import masked_softmax
+
+    if not samples:
+        raise ValueError("fit_learned_fusion needs at least one sample")
+    params = [p for p in fusion.net.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(steps, 1), eta_min=lr / 10)
+    generator = torch.Generator().manual_seed(seed)
+    history = []
+    fusion.train()
+    for step in range(steps):
+        pick = torch.randperm(len(samples), generator=generator)[: min(batch, len(samples))].tolist()
+        opt.zero_grad()
+        total = 0.0
+        for i in pick:
+            s = _window(samples[i], crop, generator)
+            logits = fusion.net(s.features[None])[0]
+            w = masked_softmax(logits[None], s.disparities.isfinite()[None])[0]
+            loss = learned_loss(w, s.disparities, s.gt, objective, threshold, temperature, epe_weight) / len(pick)
+            loss.backward()
+            total += loss.item()
+        opt.step()
+        sched.step()
+        history.append(total)
+        if on_step is not None:
+            on_step(step, total)
+    fusion.eval()
+    return history

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from mestereo.fusion.pyramid import pyr_down, pyr_up
@@ -26,7 +28,7 @@ def push_pull_fill(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
     v = valid.to(x.dtype)
     num = [torch.where(valid, x, torch.zeros_like(x))]
     den = [v]
-    while min(num[-1].shape[-2:]) > 1:
+    while max(num[-1].shape[-2:]) > 1:  # down to 1 x 1, so that a thin image fills too
         both = pyr_down(torch.cat([num[-1], den[-1]], dim=1))
         c = x.shape[1]
         num.append(both[:, :c])
@@ -64,3 +66,138 @@ def fill_across_exposures(disparities: torch.Tensor, valid: torch.Tensor, weight
     if torch.compiler.is_compiling() or any_valid.is_meta or not bool(any_valid.all()):
         mean = push_pull_fill(mean[:, 0], any_valid[:, 0]).unsqueeze(1)
     return torch.where(valid, disparities, mean.expand_as(disparities))
+
+
+def _shifted(x: torch.Tensor, dy: int, dx: int) -> torch.Tensor:
+    """``x`` moved by ``(dy, dx)`` pixels with the edge repeated: ``out[i, j] = x[i + dy, j + dx]``."""
+    h, w = x.shape[-2:]
+    rows = (torch.arange(h, device=x.device) + dy).clamp(0, h - 1)
+    cols = (torch.arange(w, device=x.device) + dx).clamp(0, w - 1)
+    return x[..., rows, :][..., cols]
+
+
+def _guide_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Squared colour distance, summed over the guide's channels: ``(B, C, H, W)`` x2 -> ``(B, 1, H, W)``."""
+    return (a - b).square().sum(1, keepdim=True)
+
+
+def guided_fill(x: torch.Tensor, valid: torch.Tensor, guide: torch.Tensor, sigma: float = 0.1) -> torch.Tensor:
+    """Fill the pixels where ``valid`` is false from their valid surroundings, stopping at edges of ``guide``.
+
+    An edge-aware push–pull: the push builds the Gaussian pyramid of the valid values (as
+    :func:`push_pull_fill`) and beside it the average ``guide`` colour of the pixels each coarse value
+    comes from; the pull brings every missing pixel the coarse values of its 3 x 3 coarse neighbours,
+    each weighted by ``exp(-|guide(p) - guide_coarse(q)|^2 / (2 sigma^2))`` (joint bilateral upsampling),
+    so a hole takes its value from the side of an image edge it belongs to. Valid pixels keep their values;
+    an image with no valid pixel becomes 0. ``sigma -> inf`` gives a plain (unguided) push–pull.
+
+    Args:
+        x: ``(B, C, H, W)``; its values at invalid pixels are ignored (they may be NaN).
+        valid: bool ``(B, C, H, W)`` or ``(B, 1, H, W)``.
+        guide: ``(B, G, H, W)``, e.g. the left grey image in [0, 1].
+        sigma: colour tolerance of the guide, > 0.
+
+    Example:
+        >>> g = torch.tensor([0.0, 0.0, 0.0, 1.0, 1.0, 1.0]).expand(6, 6).reshape(1, 1, 6, 6)
+        >>> x = torch.tensor([2.0, 2.0, float("nan"), float("nan"), 9.0, 9.0]).expand(6, 6).reshape(1, 1, 6, 6)
+        >>> guided_fill(x, x.isfinite(), g, sigma=0.05)[0, 0, 3, 2:4].round()
+        tensor([2., 9.])
+    """
+    if guide.ndim != 4 or guide.shape[0] != x.shape[0] or guide.shape[-2:] != x.shape[-2:]:
+        raise ValueError(f"guide must have shape (B, G, H, W) with B, H, W of x {tuple(x.shape)}, "
+                         f"got {tuple(guide.shape)}")
+    if not sigma > 0:
+        raise ValueError(f"sigma must be positive, got {sigma!r}")
+    valid = valid.expand_as(x)
+    g = guide.to(x.dtype)
+    c = x.shape[1]
+    v = valid.to(x.dtype)
+    # the guide is averaged over the valid pixels only: a coarse value's colour is that of its sources
+    v_any = v.amax(1, keepdim=True)
+    num, den, gnum, gden, guides = [torch.where(valid, x, torch.zeros_like(x))], [v], [g * v_any], [v_any], [g]
+    while max(num[-1].shape[-2:]) > 1:  # down to 1 x 1, so that a thin image fills too
+        both = pyr_down(torch.cat([num[-1], den[-1], gnum[-1], gden[-1], guides[-1]], dim=1))
+        k = g.shape[1]
+        num.append(both[:, :c])
+        den.append(both[:, c : 2 * c])
+        gnum.append(both[:, 2 * c : 2 * c + k])
+        gden.append(both[:, 2 * c + k : 2 * c + k + 1])
+        guides.append(both[:, 2 * c + k + 1 :])
+    inv = 1.0 / (2.0 * sigma * sigma)
+    estimate, est_guide = None, None
+    for level in reversed(range(len(num))):
+        n, d = num[level], den[level]
+        has = d > 1e-8
+        own = n / torch.where(has, d, torch.ones_like(d))
+        gd = gden[level]
+        own_guide = gnum[level] / torch.where(gd > 1e-8, gd, torch.ones_like(gd))
+        if estimate is None:
+            estimate = torch.where(has, own, torch.zeros_like(own))
+            est_guide = torch.where(gd > 1e-8, own_guide, guides[level])
+            continue
+        size = tuple(n.shape[-2:])
+        # coarse neighbours of every fine pixel: nearest upsampling, then shifts of 2 fine pixels
+        up = torch.cat([estimate, est_guide], 1).repeat_interleave(2, -2).repeat_interleave(2, -1)
+        up = up[..., : size[0], : size[1]]
+        fine_guide = guides[level]
+        total = torch.zeros_like(own)
+        weight = torch.zeros_like(own[:, :1])
+        for dy in (-2, 0, 2):
+            for dx in (-2, 0, 2):
+                q = _shifted(up, dy, dx)
+                spatial = math.exp(-0.5 * (dy * dy + dx * dx) / 4.0)
+                w = spatial * (torch.exp(-_guide_distance(fine_guide, q[:, c:]) * inv) + 1e-6)
+                total = total + w * q[:, :c]
+                weight = weight + w
+        pulled = total / weight
+        estimate = torch.where(has, own, pulled)
+        est_guide = torch.where(gd > 1e-8, own_guide, fine_guide)
+    return torch.where(valid, x, estimate)
+
+
+def fill_holes(
+    fused: torch.Tensor, known: torch.Tensor, images: torch.Tensor | None = None, sigma: float = 0.1
+) -> torch.Tensor:
+    """Fill a fused disparity ``(B, 1, H, W)`` where not ``known``, edge-aware from the left images.
+
+    With ``images`` ``(B, N, 3, H, W)`` (the exposures' left images) the guide of :func:`guided_fill` is their
+    mean grey level (an edge seen in any exposure stops the fill); without, a plain :func:`push_pull_fill`.
+
+    Example:
+        >>> d = torch.full((1, 1, 4, 4), 3.0)
+        >>> d[..., 1, 1] = float("nan")
+        >>> round(fill_holes(d, d.isfinite(), torch.rand(1, 2, 3, 4, 4))[0, 0, 1, 1].item(), 4)
+        3.0
+    """
+    if images is None:
+        return push_pull_fill(fused, known)
+    from mestereo.fusion.measures import grey
+
+    guide = grey(images.to(fused.dtype)).mean(1)
+    return guided_fill(fused, known, guide, sigma)
+
+
+def fused_confidence(
+    disparities: torch.Tensor, weights: torch.Tensor, fused: torch.Tensor, tolerance: float = 1.0
+) -> torch.Tensor:
+    """The fusion's own estimate that each fused pixel is right: ``(B, N, 1, H, W)`` x2, ``(B, 1, H, W)`` ->
+    ``(B, 1, H, W)`` in [0, 1].
+
+    The weight that the exposures valid at a pixel put on a disparity that agrees with the fused one,
+    ``sum_k w_k exp(-(d_k - fused)^2 / (2 tolerance^2))`` over valid ``k``: 1 where the weights pick
+    exposures that agree with the result, lower where they are spread over exposures that disagree, and 0
+    where no exposure matched (a filled pixel, or a hole).
+
+    Example:
+        >>> d = torch.tensor([4.0, 4.0, float("nan")]).view(1, 3, 1, 1, 1)
+        >>> w = torch.tensor([0.5, 0.5, 0.0]).view(1, 3, 1, 1, 1)
+        >>> fused_confidence(d, w, torch.full((1, 1, 1, 1), 4.0)).item()
+        1.0
+    """
+    if not tolerance > 0:
+        raise ValueError(f"tolerance must be positive, got {tolerance!r}")
+    valid = disparities.isfinite() & fused[:, None].isfinite()
+    err = torch.where(valid, disparities - fused[:, None], torch.zeros_like(disparities))
+    agree = torch.exp(-0.5 * (err / tolerance).square())
+    w = torch.where(valid, weights.to(disparities.dtype), torch.zeros_like(disparities))
+    return (w * agree).sum(1).clamp(0, 1)

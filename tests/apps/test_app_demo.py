@@ -51,6 +51,7 @@ def test_demo_writes_every_file_and_says_where(demo):
         assert skio.imread(out / name).shape == (500, 741, 3)
     assert skio.imread(out / "overview.png").ndim == 3
     assert read_pfm(out / "fused_disparity.pfm").shape == (500, 741)
+    assert read_pfm(out / "fused_confidence.pfm").shape == (500, 741)
     # the sample's times are 2^EV: the left view's radiance map, as OpenCV reads it, and its preview
     radiance = cv2.imread(str(out / "fused_radiance.hdr"), cv2.IMREAD_ANYDEPTH | cv2.IMREAD_COLOR)
     assert radiance.shape == (500, 741, 3) and radiance.dtype == np.float32 and (radiance > 0).mean() > 0.99
@@ -106,4 +107,7 @@ def test_demo_takes_overrides(middlebury, tmp_path):
     assert run.code == 0, run.err
     assert "Beta: backend=sgbm, fusion=no_pyramid" in run.out
     assert read_pfm(tmp_path / "fused_disparity.pfm").shape == (125 - 8, 185 - 24)
+    confidence = read_pfm(tmp_path / "fused_confidence.pfm")
+    assert confidence.shape == (125 - 8, 185 - 24) and ((confidence >= 0) & (confidence <= 1)).all()
+    assert skio.imread(tmp_path / "fused_confidence.png").shape == (125 - 8, 185 - 24, 3)
     assert len(table(tmp_path)) == EXPOSURES + 1

@@ -44,10 +44,22 @@ def test_depth_is_baseline_times_focal_over_disparity_plus_doffs(inferred):
     assert np.isinf(depth[~known]).all()  # holes stay unknown
 
 
-def test_point_cloud_has_one_coloured_vertex_per_known_pixel(inferred):
+def test_confidence_map_beside_the_fused_disparity(inferred):
+    out, _ = inferred
+    confidence, disparity = read_pfm(out / "fused_confidence.pfm"), read_pfm(out / "fused_disparity.pfm")
+    assert confidence.shape == SIZE and np.isfinite(confidence).all()
+    assert (confidence >= 0).all() and (confidence <= 1).all() and 0 < (confidence >= 0.5).mean() < 1
+    assert np.isfinite(disparity).all()  # the default fusion fills what no exposure matched
+    picture = skio.imread(out / "fused_confidence.png")
+    assert picture.shape == (*SIZE, 3)
+    np.testing.assert_array_equal(picture[..., 0], np.round(confidence * 255).astype(np.uint8))
+
+
+def test_point_cloud_has_one_coloured_vertex_per_confident_pixel(inferred):
     out, _ = inferred
     header, payload = ply_header(out / "point_cloud.ply")
-    count = int(np.isfinite(read_pfm(out / "fused_disparity.pfm")).sum())
+    confident = read_pfm(out / "fused_confidence.pfm") >= 0.5  # infer.min_confidence's default
+    count = int((np.isfinite(read_pfm(out / "fused_disparity.pfm")) & confident).sum())
     assert header[:3] == ["ply", "format binary_little_endian 1.0", f"element vertex {count}"]
     properties = [("float", "x"), ("float", "y"), ("float", "z"), ("uchar", "red"), ("uchar", "green"),
                   ("uchar", "blue")]
@@ -55,6 +67,12 @@ def test_point_cloud_has_one_coloured_vertex_per_known_pixel(inferred):
     assert len(payload) == count * (3 * 4 + 3)
     z = np.frombuffer(payload, dtype=[("xyz", "<f4", 3), ("rgb", "u1", 3)])["xyz"][:, 2]
     assert np.isfinite(z).all() and (z > 0).all()
+
+
+@pytest.mark.parametrize("value", ["1.5", "-0.1", "true"])
+def test_min_confidence_out_of_range_is_a_user_error(exposures, tmp_path, value):
+    run = run_app("infer", f"data.root={exposures}", f"infer.min_confidence={value}", f"hydra.run.dir={tmp_path}")
+    assert run.code == 2 and "infer.min_confidence" in run.err
 
 
 def test_explicit_lists_of_images_and_calib(exposures, tmp_path):

@@ -1,0 +1,8 @@
+# The learned fusion (conf/fusion/learned.yaml) with its weights fitted for the apps' default backend,
+# SGBM + WLS (mestereo/weights/learned_fusion_sgbm_wls.safetensors), by
+#   mestereo fit_fusion fusion=learned backend=sgbm_wls learned.name=learned_fusion_sgbm_wls
+defaults:
+  - learned
+  - _self_
+
+weights: learned_fusion_sgbm_wls

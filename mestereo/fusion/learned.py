@@ -1,0 +1,414 @@
+"""A learned disparity fusion: one small CNN, shared by the exposures, says where each exposure is right.
+
+:class:`LearnedFusion` has the interface of :class:`~mestereo.DisparityFusion` (``weights``, ``blend``,
+``needs_right``, ``forward``), so :class:`~mestereo.StereoFusionPipeline` and the apps take it as they are.
+
+Per exposure it sees :func:`fusion_features`: its disparity normalised by the stack's median, its
+deviation from the other exposures at the pixel, where it is valid, the confidence measures of
+:mod:`mestereo.fusion.confidence` (left–right consistency, texture SNR, matcher density), the paper's
+well-exposedness and contrast, and its grey image. :class:`FusionNet`, a U-Net at 1/2 and 1/4 of the
+input resolution with a per-pixel term at full resolution, maps them to one logit per exposure and pixel;
+after every stage each exposure's features are joined by their mean and maximum over the exposures
+(Deep Sets), so an exposure is judged against the others, and the result does not depend on their order.
+A softmax over the exposures (holes excluded) gives the weights; the blend is the per-pixel weighted
+median or mean, with an optional learned residual; ``fill`` fills what no exposure matched, edge-aware
+from the left images (:func:`~mestereo.fusion.holes.guided_fill`).
+"""
+
+from __future__ import annotations
+
+import json
+import weakref
+from collections.abc import Sequence
+from os import PathLike
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
+from mestereo.fusion.disparity_fusion import _all_valid, _check_inputs
+from mestereo.fusion.holes import fill_across_exposures, fill_holes
+from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
+from mestereo.fusion.weights import weighted_median
+
+#: The per-exposure input channels of the network, in order.
+FEATURES = (
+    "disparity", "deviation", "valid", "consistency", "snr", "density", "exposure", "contrast", "grey",
+    "log_consistency", "log_snr", "log_density", "log_exposure",
+)
+
+#: Where the shipped weights live: ``mestereo/weights/<name>.safetensors`` with ``<name>.json`` beside.
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+
+
+def stack_median(disparities: torch.Tensor) -> torch.Tensor:
+    """Median of the valid disparities of each stack: ``(B, N, 1, H, W)`` -> ``(B, 1, 1, 1, 1)``.
+
+    At least 1 px (so that dividing by it is safe), and 1 where the stack has no valid pixel.
+
+    Example:
+        >>> stack_median(torch.tensor([2.0, float("nan"), 4.0, 8.0]).view(1, 2, 1, 1, 2)).flatten()
+        tensor([4.])
+    """
+    flat = disparities.detach().flatten(1)
+    med = flat.nanmedian(dim=1).values
+    med = torch.where(med.isfinite(), med, torch.ones_like(med)).clamp_min(1.0)
+    return med.view(-1, 1, 1, 1, 1)
+
+
+def fusion_features(
+    disparities: torch.Tensor,
+    images: torch.Tensor,
+    disparities_right: torch.Tensor | None = None,
+    window: int = 7,
+    response: str = "srgb",
+    sigma: float = 0.2,
+    tau: float = 1.0,
+) -> torch.Tensor:
+    """The network's inputs per exposure and pixel: ``(B, N, 1, H, W)``, ``(B, N, 3, H, W)`` -> ``(B, N, 13, H, W)``.
+
+    Channels (:data:`FEATURES`), every one finite and of order 1:
+
+    - ``disparity``: ``d / median - 1`` (the stack's median of valid pixels), clamped to [-4, 4];
+    - ``deviation``: ``tanh((d - m) / 2)``, ``m`` the median over the exposures valid at the pixel (px / 2,
+      the bad-2 threshold);
+    - ``valid``: 1 where the exposure has a disparity, 0 at its holes (which are filled from the other
+      exposures, then from around, before the two above are taken);
+    - ``consistency``: :func:`~mestereo.fusion.confidence.lr_consistency` with tolerance ``tau``
+      (0 without ``disparities_right``);
+    - ``snr``: :func:`~mestereo.fusion.confidence.signal_to_noise` over ``window``;
+    - ``density``: :func:`~mestereo.fusion.confidence.valid_density` over ``window``;
+    - ``exposure``: :func:`~mestereo.fusion.measures.well_exposedness` (``sigma``) of the grey image;
+    - ``contrast``: ``log(1 + contrast_weight(d))`` (|Laplacian| of the disparity, median-blurred);
+    - ``grey``: the grey image;
+    - ``log_consistency``, ``log_snr``, ``log_density``, ``log_exposure``: ``log(max(m, 1e-4)) / 4`` of the four
+      measures, so that a linear layer can form the product of their powers (the confident preset's weights).
+
+    Example:
+        >>> f = fusion_features(10 + torch.rand(1, 3, 1, 8, 8), torch.rand(1, 3, 3, 8, 8))
+        >>> f.shape, bool(f.isfinite().all())
+        (torch.Size([1, 3, 13, 8, 8]), True)
+    """
+    _check_inputs(disparities, images, disparities_right)
+    dt = disparities.dtype
+    images = images.to(dt)
+    complete = _all_valid(disparities)
+    valid = disparities.isfinite()
+    filled = disparities
+    if not complete:
+        filled = fill_across_exposures(disparities, valid, torch.ones_like(disparities))
+    med = stack_median(disparities).to(dt)
+    relative = (filled / med - 1).clamp(-4, 4)
+    masked = torch.where(valid, disparities, torch.full_like(disparities, float("nan")))
+    pixel = masked.nanmedian(dim=1, keepdim=True).values
+    pixel = torch.where(pixel.isfinite(), pixel, filled.mean(1, keepdim=True))
+    deviation = torch.tanh((filled - pixel) / 2)
+    if disparities_right is None:
+        consistency = torch.zeros_like(filled)
+    else:
+        consistency = lr_consistency(disparities, disparities_right, tau)
+    snr = signal_to_noise(images, window, response=response)
+    density = valid_density(disparities, window)
+    exposure = well_exposedness(images, sigma, mode="grey")
+    contrast = torch.log1p(contrast_weight(filled, 3))
+    measures = [consistency, snr, density, exposure]
+    logs = [torch.log(m.clamp_min(1e-4)) / 4 for m in measures]
+    channels = [relative, deviation, valid.to(dt), *measures[:2], density, exposure, contrast, grey(images), *logs]
+    features = torch.cat([c.to(dt) for c in channels], dim=2)
+    return torch.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+class SetContext(nn.Module):
+    """Deep Sets context: each exposure's features joined by their mean and max over the exposures.
+
+    ``(B, N, C, H, W) -> (B, N, C, H, W)``: ``x + relu(conv1x1([x, mean_N x, max_N x]))``. Permuting the
+    exposures permutes the output the same way.
+    """
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.mix = nn.Conv2d(3 * channels, channels, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, n = x.shape[:2]
+        pooled = torch.cat([x.mean(1, keepdim=True), x.amax(1, keepdim=True)], 2).expand(-1, n, -1, -1, -1)
+        joined = torch.cat([x, pooled], 2).flatten(0, 1)
+        return x + F.relu(self.mix(joined)).unflatten(0, (b, n))
+
+
+class FusionNet(nn.Module):
+    """Per-exposure logits from per-exposure features: ``(B, N, C, H, W) -> (B, N, 1, H, W)``.
+
+    A U-Net at 1/2 (``channels[0]``) and 1/4 (``channels[1]``) of the input resolution, shared by all
+    exposures, with a :class:`SetContext` after every stage; its logits are upsampled (bilinear) and
+    added to a per-pixel linear term of the full-resolution features. Any ``H, W >= 1`` (padded to a
+    multiple of 4 and cropped back).
+
+    Example:
+        >>> FusionNet(13)(torch.rand(2, 3, 13, 13, 17)).shape
+        torch.Size([2, 3, 1, 13, 17])
+    """
+
+    def __init__(self, in_channels: int = len(FEATURES), channels: Sequence[int] = (8, 16)) -> None:
+        super().__init__()
+        c1, c2 = (int(c) for c in channels)
+        self.pixel = nn.Conv2d(in_channels, 1, 1)
+        self.stem = nn.Conv2d(in_channels, c1, 1)
+        self.context1 = SetContext(c1)
+        self.down = nn.Conv2d(c1, c2, 3, stride=2, padding=1)
+        self.body = nn.Conv2d(c2, c2, 3, padding=1)
+        self.context2 = SetContext(c2)
+        self.up = nn.Conv2d(c1 + c2, c1, 1)
+        self.context3 = SetContext(c1)
+        self.head = nn.Conv2d(c1, 1, 1)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        b, n, c, h, w = features.shape
+        x = features.flatten(0, 1)
+        ph, pw = (-h) % 4, (-w) % 4
+        padded = F.pad(x, (0, pw, 0, ph), mode="replicate") if ph or pw else x
+        half = F.avg_pool2d(padded, 2)
+        s1 = F.relu(self.stem(half))
+        s1 = self.context1(s1.unflatten(0, (b, n))).flatten(0, 1)
+        s2 = F.relu(self.down(s1))
+        s2 = F.relu(self.body(s2))
+        s2 = self.context2(s2.unflatten(0, (b, n))).flatten(0, 1)
+        u = F.interpolate(s2, size=s1.shape[-2:], mode="bilinear", align_corners=False)
+        u = F.relu(self.up(torch.cat([s1, u], 1)))
+        u = self.context3(u.unflatten(0, (b, n))).flatten(0, 1)
+        logits = F.interpolate(self.head(u), size=padded.shape[-2:], mode="bilinear", align_corners=False)
+        logits = logits[..., :h, :w] + self.pixel(x)
+        return logits.unflatten(0, (b, n))
+
+
+def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Softmax over the exposures (dim 1) of ``logits`` where ``valid``; 0 where not; ``1 / N`` where no
+    exposure is valid.
+
+    Example:
+        >>> w = masked_softmax(torch.zeros(1, 3, 1, 1, 1), torch.tensor([True, False, True]).view(1, 3, 1, 1, 1))
+        >>> w.flatten()
+        tensor([0.5000, 0.0000, 0.5000])
+    """
+    any_valid = valid.any(1, keepdim=True)
+    masked = torch.where(valid, logits, torch.full_like(logits, float("-inf")))
+    masked = torch.where(any_valid, masked, torch.zeros_like(logits))
+    return masked.softmax(1)
+
+
+def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """``sum_k w_k d_k`` over the exposures valid at each pixel: ``(B, N, 1, H, W)`` x2 -> ``(B, 1, H, W)``;
+    NaN where none is. The weights of the valid exposures are renormalised to sum 1.
+
+    Example:
+        >>> d = torch.tensor([2.0, float("nan"), 6.0]).view(1, 3, 1, 1, 1)
+        >>> weighted_mean(d, torch.tensor([0.5, 0.0, 0.5]).view(1, 3, 1, 1, 1)).item()
+        4.0
+    """
+    valid = disparities.isfinite()
+    w = torch.where(valid, weights, torch.zeros_like(weights))
+    total = w.sum(1)
+    d = torch.where(valid, disparities, torch.zeros_like(disparities))
+    fused = (w * d).sum(1) / torch.where(total > 0, total, torch.ones_like(total))
+    return torch.where(valid.any(1), fused, torch.full_like(fused, float("nan")))
+
+
+class Residual(nn.Module):
+    """A learned correction of the fused map from how the exposures agree with it.
+
+    ``(disparities (B, N, 1, H, W), weights, fused (B, 1, H, W)) -> fused + r``: ``r`` (px) from two 3 x 3
+    convolutions of the fused map relative to the stack median, the weighted spread of the exposures
+    around it and the largest weight. It starts at 0 (its last layer is zero), so an untrained residual
+    changes nothing.
+    """
+
+    def __init__(self, channels: int = 8) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(3, channels, 3, padding=1)
+        self.conv2 = nn.Conv2d(channels, 1, 3, padding=1)
+        nn.init.zeros_(self.conv2.weight)
+        nn.init.zeros_(self.conv2.bias)
+
+    def forward(self, disparities: torch.Tensor, weights: torch.Tensor, fused: torch.Tensor) -> torch.Tensor:
+        med = stack_median(disparities)[:, 0].to(fused.dtype)
+        known = fused.isfinite()
+        base = torch.where(known, fused, torch.zeros_like(fused))
+        valid = disparities.isfinite()
+        d = torch.where(valid, disparities, base[:, None].expand_as(disparities))
+        spread = (weights * torch.tanh((d - base[:, None]).abs() / 2)).sum(1)
+        x = torch.cat([(base / med - 1).clamp(-4, 4), spread, weights.amax(1)], 1)
+        r = self.conv2(F.relu(self.conv1(x))) * med
+        return torch.where(known, (base + r).clamp_min(0), fused)
+
+
+class LearnedFusion(nn.Module):
+    """Fuse N disparity maps with weights from a small CNN that compares the exposures.
+
+    ``forward(disparities (B, N, 1, H, W), images (B, N, 3, H, W)[, disparities_right]) -> (B, 1, H, W)``.
+    :meth:`weights` computes :func:`fusion_features`, runs :class:`FusionNet` and takes a softmax over the
+    exposures: the weights are ``>= 0``, sum to 1 over N, are exactly 0 at an exposure's holes (NaN), and
+    permuting the exposures permutes them. :meth:`blend` takes their per-pixel weighted median
+    (``method="median"``: one exposure's value, never an average of disagreeing ones) or mean
+    (``method="mean"``, differentiable), then the optional :class:`Residual`. Where no exposure is valid
+    the output is NaN, or with ``fill`` filled edge-aware from the left images
+    (:func:`~mestereo.fusion.holes.fill_holes`: the mean grey of the exposures is the guide). N = 1 returns
+    its map (filled with ``fill``). Inputs are checked as by :class:`~mestereo.DisparityFusion`, with the
+    same errors.
+
+    The blend takes only ``(disparities, weights)``; for the edge-aware fill it uses the left images of the
+    :meth:`weights` call that made ``weights`` (the very tensor; any other weights, or ``images=`` passed
+    to :meth:`blend`, and it uses those images, else a plain push–pull).
+
+    Args:
+        consistency: use left–right consistency (then :meth:`weights` needs the right-view disparities).
+        method: ``"median"`` or ``"mean"``.
+        residual: add the learned :class:`Residual` to the fused map.
+        fill: fill the pixels no exposure has instead of NaN.
+        fill_sigma: guide colour tolerance of the fill.
+        channels: widths of the network at 1/2 and 1/4 resolution.
+        window, response, sigma, tau: settings of the measures (see :func:`fusion_features`).
+        weights: a ``.safetensors`` file with the network's (and residual's) weights, or the bare name of a
+            shipped one (``mestereo/weights/<name>.safetensors``); ``None``: untrained.
+
+    Example:
+        >>> fusion = LearnedFusion(consistency=False)
+        >>> d = 10 + torch.rand(1, 3, 1, 32, 48)
+        >>> fusion(d, torch.rand(1, 3, 3, 32, 48)).shape
+        torch.Size([1, 1, 32, 48])
+    """
+
+    def __init__(
+        self,
+        consistency: bool = True,
+        method: str = "median",
+        residual: bool = False,
+        fill: bool = True,
+        fill_sigma: float = 0.1,
+        channels: Sequence[int] = (8, 16),
+        window: int = 7,
+        response: str = "srgb",
+        sigma: float = 0.2,
+        tau: float = 1.0,
+        weights: str | PathLike | None = None,
+    ) -> None:
+        super().__init__()
+        check_response(response)
+        if method not in ("median", "mean"):
+            raise ValueError(f"method must be 'median' or 'mean', got {method!r}")
+        if isinstance(window, bool) or not isinstance(window, int) or window < 1 or window % 2 == 0:
+            raise ValueError(f"window must be a positive odd integer, got {window!r}")
+        for name, value in (("sigma", sigma), ("tau", tau), ("fill_sigma", fill_sigma)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if len(channels) != 2 or any(isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in channels):
+            raise ValueError(f"channels must be two positive integers, got {channels!r}")
+        self.consistency = bool(consistency)
+        self.method = method
+        self.fill = bool(fill)
+        self.fill_sigma = float(fill_sigma)
+        self.window = window
+        self.response = response
+        self.sigma = float(sigma)
+        self.tau = float(tau)
+        self.net = FusionNet(len(FEATURES), channels)
+        self.residual = Residual() if residual else None
+        self._guide: tuple[weakref.ref, torch.Tensor] | None = None
+        if weights is not None:
+            self.load(weights)
+
+    @property
+    def needs_right(self) -> bool:
+        """Whether :meth:`weights` needs the right-view disparities (left–right consistency is on)."""
+        return self.consistency
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_guide"] = None  # a weak reference does not pickle; the guide belongs to one call
+        return state
+
+    def load(self, weights: str | PathLike) -> LearnedFusion:
+        """Load the network's weights from a ``.safetensors`` file or a shipped name; returns ``self``."""
+        from safetensors.torch import load_file
+
+        path = shipped_weights(weights)
+        if not path.is_file():
+            raise FileNotFoundError(f"learned fusion weights not found: {path}")
+        state = load_file(str(path), device="cpu")
+        missing, unexpected = self.load_state_dict(state, strict=False)
+        if missing or unexpected:
+            raise ValueError(f"{path} does not fit this LearnedFusion: missing {sorted(missing)}, "
+                             f"unexpected {sorted(unexpected)} (check channels and residual)")
+        return self
+
+    def logits(
+        self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """The network's logit per exposure and pixel ``(B, N, 1, H, W)`` (before the masked softmax)."""
+        _check_inputs(disparities, images, disparities_right)
+        if self.needs_right and disparities_right is None:
+            raise ValueError("disparities_right is needed: this fusion weights by left-right consistency")
+        right = disparities_right if self.consistency else None
+        features = fusion_features(disparities, images, right, self.window, self.response, self.sigma, self.tau)
+        param = next(self.net.parameters())
+        return self.net(features.to(param.dtype)).to(disparities.dtype)
+
+    def weights(
+        self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Normalised fusion weights ``(B, N, 1, H, W)``; 0 on invalid pixels, sum 1 over N."""
+        w = masked_softmax(self.logits(disparities, images, disparities_right), disparities.isfinite())
+        if self.fill and not torch.compiler.is_compiling():
+            # the guide of the edge-aware fill, for the blend of exactly these weights
+            self._guide = (weakref.ref(w), images.detach())
+        return w
+
+    def _fill(self, fused: torch.Tensor, weights: torch.Tensor | None, images: torch.Tensor | None) -> torch.Tensor:
+        known = fused.isfinite()
+        if not torch.compiler.is_compiling() and (fused.is_meta or bool(known.all())):
+            return fused  # nothing to fill (or no values to look at)
+        if images is None and self._guide is not None and weights is not None and self._guide[0]() is weights:
+            images = self._guide[1]
+        return fill_holes(fused, known, images, self.fill_sigma)
+
+    def blend(
+        self, disparities: torch.Tensor, weights: torch.Tensor, images: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Weighted median or mean of ``disparities (B, N, 1, H, W)`` with ``weights`` from :meth:`weights`."""
+        if disparities.shape[1] == 1:
+            out = disparities[:, 0]
+        else:
+            if self.method == "median":
+                out = weighted_median(disparities, weights).clamp_min(0)
+            else:
+                out = weighted_mean(disparities, weights).clamp_min(0)
+            if self.residual is not None:
+                out = self.residual(disparities, weights.to(out.dtype), out)
+        return self._fill(out, weights, images) if self.fill else out
+
+    def forward(
+        self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        if disparities.ndim == 5 and disparities.shape[1] == 1:
+            _check_inputs(disparities, images, disparities_right)
+            return self.blend(disparities, torch.ones_like(disparities), images)
+        return self.blend(disparities, self.weights(disparities, images, disparities_right), images)
+
+
+def shipped_weights(weights: str | PathLike) -> Path:
+    """The file ``weights`` names: a bare name (no folder, no suffix) is ``mestereo/weights/<name>.safetensors``.
+
+    Example:
+        >>> shipped_weights("learned_fusion_sgbm").name
+        'learned_fusion_sgbm.safetensors'
+    """
+    path = Path(weights)
+    if len(path.parts) == 1 and not path.suffix:
+        return WEIGHTS_DIR / f"{path}.safetensors"
+    return path
+
+
+def read_weights_info(weights: str | PathLike) -> dict:
+    """The JSON written beside a weights file (command, data, scores)."""
+    return json.loads(shipped_weights(weights).with_suffix(".json").read_text())

@@ -1,0 +1,114 @@
+"""The edge-aware fill of what no exposure matched, and the fused map's confidence."""
+
+import math
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mestereo import DisparityFusion
+from mestereo.fusion.holes import fill_holes, fused_confidence, guided_fill, push_pull_fill
+
+NAN = float("nan")
+
+
+def _two_sides(h=40, w=40, edge=20, hole=(12, 28)):
+    """Disparity 2 left of an image edge at column ``edge``, 9 right of it, a hole across the edge."""
+    guide = torch.zeros(1, 1, h, w)
+    guide[..., edge:] = 1.0
+    x = torch.full((1, 1, h, w), 2.0)
+    x[..., edge:] = 9.0
+    x[..., hole[0] : hole[1]] = NAN
+    return x, guide
+
+
+@given(h=st.integers(1, 20), w=st.integers(1, 20), seed=st.integers(0, 1000), share=st.floats(0.0, 0.9))
+@settings(max_examples=30, deadline=None)
+def test_valid_pixels_keep_their_values_and_holes_get_finite_ones(h, w, seed, share):
+    g = torch.Generator().manual_seed(seed)
+    x = 3 + 10 * torch.rand(2, 1, h, w, generator=g)
+    x[torch.rand(x.shape, generator=g) < share] = NAN
+    out = guided_fill(x, x.isfinite(), torch.rand(2, 3, h, w, generator=g))
+    assert out.shape == x.shape and out.isfinite().all()
+    known = x.isfinite()
+    assert torch.equal(out[known], x[known])
+    # a fill is an average of valid values: it stays within their range (per image)
+    for b in range(2):
+        if known[b].any():
+            lo, hi = x[b][known[b]].min(), x[b][known[b]].max()
+            assert (out[b] >= lo - 1e-4).all() and (out[b] <= hi + 1e-4).all()
+        else:
+            assert (out[b] == 0).all()
+
+
+def test_a_hole_takes_the_value_of_its_side_of_an_image_edge():
+    x, guide = _two_sides()
+    out = guided_fill(x, x.isfinite(), guide, sigma=0.05)
+    torch.testing.assert_close(out[..., 12:20], torch.full_like(out[..., 12:20], 2.0), atol=0.02, rtol=0)
+    torch.testing.assert_close(out[..., 20:28], torch.full_like(out[..., 20:28], 9.0), atol=0.02, rtol=0)
+    # the plain push-pull blurs across the edge: next to it, both sides are far from their own value
+    plain = push_pull_fill(x, x.isfinite())
+    assert (plain[..., 19] - 2.0).abs().min() > 1.0 and (plain[..., 20] - 9.0).abs().min() > 1.0
+
+
+def test_without_edges_it_is_a_smooth_interpolation():
+    # a linear ramp with a hole in a flat image: the fill stays close to the ramp (push-pull does the same)
+    ramp = torch.linspace(0, 10, 32).expand(32, 32).reshape(1, 1, 32, 32).clone()
+    x = ramp.clone()
+    x[..., 10:20, 12:20] = NAN
+    out = guided_fill(x, x.isfinite(), torch.full((1, 1, 32, 32), 0.5))
+    plain = push_pull_fill(x, x.isfinite())
+    assert (out - ramp).abs().max() < 1.5 and (plain - ramp).abs().max() < 1.5
+
+
+def test_a_constant_map_fills_with_its_constant():
+    x = torch.full((1, 2, 9, 11), 4.0)
+    x[..., 2:6, 3:8] = NAN
+    torch.testing.assert_close(guided_fill(x, x.isfinite(), torch.rand(1, 3, 9, 11)), torch.full_like(x, 4.0))
+
+
+def test_fill_holes_guides_by_the_mean_grey_of_the_exposures():
+    x, guide = _two_sides()
+    images = guide[:, None].expand(1, 2, 3, 40, 40).clone()
+    images[:, 0] *= 0.5  # a darker exposure: the mean grey still has the edge
+    out = fill_holes(x, x.isfinite(), images, sigma=0.05)
+    torch.testing.assert_close(out, guided_fill(x, x.isfinite(), images.mean(2).mean(1, keepdim=True) * 1.0,
+                                                sigma=0.05), atol=0.05, rtol=0)
+    torch.testing.assert_close(fill_holes(x, x.isfinite()), push_pull_fill(x, x.isfinite()))
+
+
+def test_bad_guide_or_sigma():
+    x = torch.rand(1, 1, 5, 5)
+    with pytest.raises(ValueError, match="guide"):
+        guided_fill(x, x.isfinite(), torch.rand(1, 1, 5, 4))
+    with pytest.raises(ValueError, match="sigma"):
+        guided_fill(x, x.isfinite(), torch.rand(1, 1, 5, 5), sigma=0)
+
+
+def test_disparity_fusion_fills_edge_aware_from_the_images_of_its_weights():
+    x, guide = _two_sides(h=24, w=24, edge=12, hole=(6, 18))
+    d = x[:, None].expand(1, 2, 1, 24, 24).clone()
+    images = guide[:, None].expand(1, 2, 3, 24, 24).clone()
+    fusion = DisparityFusion(fill=True, fill_sigma=0.05, method="median")
+    w = fusion.weights(d, images)
+    out = fusion.blend(d, w)
+    torch.testing.assert_close(out, fill_holes(x, x.isfinite(), images, 0.05))
+    assert (out[..., 6:12] - 2).abs().max() < 0.05 and (out[..., 12:18] - 9).abs().max() < 0.05
+    # the forward pass is the same; weights made elsewhere (no images known) fall back to the plain fill
+    torch.testing.assert_close(fusion(d, images), out)
+    torch.testing.assert_close(fusion.blend(d, w.clone()), push_pull_fill(x, x.isfinite()))
+
+
+def test_fused_confidence_hand_values():
+    d = torch.tensor([4.0, 6.0, NAN]).view(1, 3, 1, 1, 1)
+    w = torch.tensor([0.75, 0.25, 0.0]).view(1, 3, 1, 1, 1)
+    fused = torch.full((1, 1, 1, 1), 4.0)
+    expected = 0.75 + 0.25 * math.exp(-0.5 * 4.0)
+    assert fused_confidence(d, w, fused).item() == pytest.approx(expected, rel=1e-6)
+    assert fused_confidence(d, w, fused, tolerance=2.0).item() == pytest.approx(0.75 + 0.25 * math.exp(-0.5), rel=1e-6)
+    # no exposure matched: 0, whatever the fill put there
+    none = torch.full((1, 2, 1, 1, 1), NAN)
+    assert fused_confidence(none, torch.full_like(none, 0.5), fused).item() == 0.0
+    with pytest.raises(ValueError, match="tolerance"):
+        fused_confidence(d, w, fused, tolerance=0)
