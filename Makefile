@@ -21,9 +21,10 @@ setup: $(STAMP)
 
 # The docstrings' examples run in their own pass: one --doctest-modules run over tests/ too would import
 # the several conftest.py files as doctest modules, whose names clash.
+# The tests run one torch thread each (tests/conftest.py), so pytest-xdist spreads them over the cores.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q --benchmark-skip
-	$(BIN)/python -m pytest -q --benchmark-skip --doctest-modules mestereo
+	$(BIN)/python -m pytest -q --benchmark-skip -n auto --dist loadfile
+	$(BIN)/python -m pytest -q --benchmark-skip -n auto --doctest-modules mestereo
 
 demo: $(STAMP)
 	$(BIN)/mestereo demo
