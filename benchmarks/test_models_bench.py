@@ -155,3 +155,24 @@ def test_mestereo_stack(benchmark, stack, model):
     flops = _flops(lambda: net(stack))
     seconds = _run(benchmark, lambda: net(stack), ROUNDS[name])
     _record(benchmark, stack, f"{name}_stack", seconds, flops, sum(p.numel() for p in net.parameters()), "stack")
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU")
+def test_mestereo_stack_cuda(benchmark, stack, model):
+    """The same stack on the GPU (a copy of the model; CUDA-synchronised after each call)."""
+    import copy
+
+    name, net = model
+    net = copy.deepcopy(net).cuda()
+    x = stack.cuda()
+
+    def call():
+        with torch.inference_mode():
+            net(x)
+        torch.cuda.synchronize()
+
+    benchmark.group = f"du2cnn on {torch.cuda.get_device_name()}: 3-exposure stack {HEIGHT}x{WIDTH}"
+    benchmark.pedantic(call, rounds=ROUNDS[name], warmup_rounds=2, iterations=1)
+    benchmark.extra_info["device"] = torch.cuda.get_device_name()
+    print(f"\n[{torch.cuda.get_device_name()}, {HEIGHT}x{WIDTH}] {name} stack: "
+          f"{benchmark.stats.stats.median * 1e3:.1f} ms (median of {ROUNDS[name]})")

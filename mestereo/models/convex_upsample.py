@@ -51,12 +51,17 @@ def convex_upsample(x: torch.Tensor, mask: torch.Tensor, factor: int) -> torch.T
     return fine.permute(0, 1, 4, 2, 5, 3).reshape(b, c, h * factor, w * factor)
 
 
-def _convex_upsample_planes(x: torch.Tensor, mask: torch.Tensor, factor: int, scale: float = 1.0) -> torch.Tensor:
+def _convex_upsample_planes(x: torch.Tensor, mask: torch.Tensor, factor: int, scale: float = 1.0,
+                            inplace: bool = False) -> torch.Tensor:
     """:func:`convex_upsample` of ``scale * mask`` without autograd: the softmax and the weighted sum one
-    neighbour plane at a time (no nine-fold copies of ``x``); the same within float rounding."""
+    neighbour plane at a time (no nine-fold copies of ``x``); the same within float rounding.
+    ``inplace=True``: ``mask`` is a temporary of the caller's and may be overwritten."""
     b, c, h, w = x.shape
     logits = mask.contiguous().view(b, 9, factor * factor, h, w)
-    weights = (logits - logits.amax(1, keepdim=True)).mul_(scale).exp_()
+    if inplace or logits.data_ptr() != mask.data_ptr():  # a copy of its own (or a temporary): in place
+        weights = logits.sub_(logits.amax(1, keepdim=True)).mul_(scale).exp_()
+    else:
+        weights = (logits - logits.amax(1, keepdim=True)).mul_(scale).exp_()
     padded = F.pad(x, (1, 1, 1, 1), mode="replicate")
     fine = x.new_zeros(b, c, factor * factor, h, w)
     for k in range(9):
@@ -94,14 +99,15 @@ class ConvexUpsample(nn.Module):
 
     def forward(self, disparity: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
         # the logits' scale matters to the softmax: RAFT-Stereo's 0.25 keeps early masks soft
-        mask = self.mask(features)
-        if not torch.is_grad_enabled() or not (mask.requires_grad or disparity.requires_grad):
+        if not torch.is_grad_enabled() or not any(t.requires_grad for t in (features, disparity, self.mask[0].weight)):
+            # inference: the narrow hidden map goes to the planar layout, not the 9 f^2-channel mask
+            mask = self.mask[2](self.mask[1](self.mask[0](features)).contiguous())
             # inference: the scale is applied inside the softmax (one pass over the mask less)
             check_shape(disparity, "disparity", "B,C,H,W")
             if mask.shape != (disparity.shape[0], 9 * self.factor**2, *disparity.shape[-2:]):
                 return convex_upsample(disparity, 0.25 * mask, self.factor) * self.factor  # its error message
-            return _convex_upsample_planes(disparity, mask, self.factor, 0.25) * self.factor
-        return convex_upsample(disparity, 0.25 * mask, self.factor) * self.factor
+            return _convex_upsample_planes(disparity, mask, self.factor, 0.25, inplace=True).mul_(self.factor)
+        return convex_upsample(disparity, 0.25 * self.mask(features), self.factor) * self.factor
 
     def extra_repr(self) -> str:
         return f"factor={self.factor}"

@@ -215,7 +215,7 @@ class Du2CNN(nn.Module):
         if "rgb" in self.encoder_input:
             mean = views.new_tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
             std = views.new_tensor(IMAGENET_STD).view(1, 3, 1, 1)
-            parts.append((views - mean) / std)
+            parts.append((views - mean).div_(std))  # in place on the difference: one temporary less
         if "clues" in self.encoder_input:
             if self.mono_scale == 1:
                 clues = self.mono(views)

@@ -145,5 +145,11 @@ def _instance_norm(x: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
     channels-last ``x`` stays channels-last (what the correlation and the convolutions after it run fastest on)."""
     if torch.is_grad_enabled() and x.requires_grad:
         return F.instance_norm(x, eps=eps)
-    var, mean = torch.var_mean(x, dim=(-2, -1), unbiased=False, keepdim=True)
+    b, c, h, w = x.shape
+    if x.is_contiguous(memory_format=torch.channels_last) and not x.is_contiguous():
+        # the statistics over the pixels of a (B, H*W, C) view: a reduction along rows of contiguous channels
+        var, mean = torch.var_mean(x.permute(0, 2, 3, 1).reshape(b, h * w, c), dim=1, unbiased=False)
+        var, mean = var.view(b, c, 1, 1), mean.view(b, c, 1, 1)
+    else:
+        var, mean = torch.var_mean(x, dim=(-2, -1), unbiased=False, keepdim=True)
     return (x - mean).mul_(torch.rsqrt(var + eps))

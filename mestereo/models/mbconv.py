@@ -101,10 +101,11 @@ class SqueezeExcitation(nn.Module):
         self.reduce = nn.Conv2d(channels, squeezed, 1)
         self.expand = nn.Conv2d(squeezed, channels, 1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, inplace: bool = False) -> torch.Tensor:
+        """``inplace=True`` scales ``x`` itself (for a temporary, in inference)."""
         scale = x.mean(dim=(-2, -1), keepdim=True)
         scale = torch.sigmoid(self.expand(nn.functional.silu(self.reduce(scale))))
-        return x * scale
+        return x.mul_(scale) if inplace else x * scale
 
 
 class MBConv(nn.Module):
@@ -142,8 +143,11 @@ class MBConv(nn.Module):
         self.has_skip = stride == 1 and in_channels == out_channels
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        out = self.project(self.se(self.depthwise(self.expand(x))))
-        return out + x if self.has_skip else out
+        if not _inference(x, self):
+            out = self.project(self.se(self.depthwise(self.expand(x))))
+            return out + x if self.has_skip else out
+        out = self.project(_excite(self.se, self.depthwise(self.expand(x))))
+        return out.add_(x) if self.has_skip else out
 
 
 class FusedMBConv(nn.Module):
@@ -179,8 +183,23 @@ class FusedMBConv(nn.Module):
         self.has_skip = stride == 1 and in_channels == out_channels
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        out = self.project(self.se(self.expand(x)))
-        return out + x if self.has_skip else out
+        if not _inference(x, self):
+            out = self.project(self.se(self.expand(x)))
+            return out + x if self.has_skip else out
+        out = self.project(_excite(self.se, self.expand(x)))
+        return out.add_(x) if self.has_skip else out
+
+
+def _inference(x: torch.Tensor, block: nn.Module) -> bool:
+    """No gradient wanted and eval mode: the blocks may then work in place on their own temporaries."""
+    if block.training:
+        return False
+    return not torch.is_grad_enabled() or not (x.requires_grad or any(p.requires_grad for p in block.parameters()))
+
+
+def _excite(se: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``se(x)``, in place when ``se`` is a :class:`SqueezeExcitation` (``x`` is a block's own temporary)."""
+    return se(x, inplace=True) if isinstance(se, SqueezeExcitation) else se(x)
 
 
 def _squeezed(in_channels: int, se_ratio: float) -> int:

@@ -180,3 +180,23 @@ def test_the_apps_backends_run_the_inference_options_of_their_config(backend):
     pair = torch.rand(1, 2, 3, 40, 72, generator=torch.Generator().manual_seed(13))
     with torch.inference_mode():
         torch.testing.assert_close(fast(pair), plain(pair), atol=1e-4, rtol=1e-5)
+
+
+def test_inference_in_place_steps_leave_the_inputs_alone():
+    g = torch.Generator().manual_seed(14)
+    for block in (MBConv(8, 8, 3, 1, 2), FusedMBConv(8, 8, 3, 1, 1, 0.25), FusedMBConv(8, 8, 3, 1, 2, 0.25)):
+        block = randomize(block, 15)
+        x = torch.randn(1, 8, 7, 9, generator=g)
+        kept = x.clone()
+        want = plain(block, x)
+        with torch.inference_mode():
+            got = block(x)
+        assert torch.equal(x, kept)
+        torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5)
+    from mestereo.models.convex_upsample import convex_upsample
+
+    mask = torch.randn(1, 36, 4, 5, generator=g)
+    kept = mask.clone()
+    with torch.no_grad():
+        convex_upsample(torch.rand(1, 1, 4, 5, generator=g), mask, 2)
+    assert torch.equal(mask, kept)

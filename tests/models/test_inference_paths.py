@@ -95,3 +95,16 @@ def test_convex_upsample_module_inference_equals_training_route():
         fast = up(disparity, features)
     assert slow.requires_grad
     torch.testing.assert_close(fast, slow.detach(), atol=1e-12, rtol=0)
+
+
+def test_instance_norm_of_the_matching_head_equals_torch_and_keeps_the_layout():
+    from mestereo.models.matching_head import _instance_norm
+
+    g = torch.Generator().manual_seed(4)
+    x = torch.randn(2, 5, 6, 7, generator=g, dtype=torch.float64) * 3 + 1
+    want = torch.nn.functional.instance_norm(x)
+    for layout in (torch.contiguous_format, torch.channels_last):
+        with torch.no_grad():
+            got = _instance_norm(x.contiguous(memory_format=layout))
+        assert got.is_contiguous(memory_format=layout)
+        torch.testing.assert_close(got, want, atol=1e-10, rtol=0)
