@@ -141,7 +141,10 @@ class ResNetEncoder(nn.Module):
         return nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
-        f1 = self.layer1(x)
+        stem_conv, stem_bn, *rest = self.layer1  # the stem's BatchNorm folded in inference, as in the blocks
+        f1 = conv_bn(stem_conv, stem_bn, x)
+        for module in rest:
+            f1 = module(f1)
         f2 = self.layer2(f1)
         f3 = self.layer3(f2)
         f4 = self.layer4(f3)
