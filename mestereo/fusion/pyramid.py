@@ -8,6 +8,8 @@ exact, differentiable, and much cheaper on a CPU than a grouped 5x5 convolution.
 
 from __future__ import annotations
 
+import functools
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -30,8 +32,15 @@ def max_levels(height: int, width: int) -> int:
     m = min(height, width)
     if m < 1:
         raise ValueError(f"image size must be at least 1 x 1, got {height} x {width}")
+    return _float32_log2(m) + 1
+
+
+@torch.compiler.disable
+@functools.lru_cache(maxsize=4096)
+def _float32_log2(m: int) -> int:
+    # a Python number, computed eagerly and cached: a traced graph reads it without a tensor-to-int step
     ratio = torch.log(torch.tensor(float(m), dtype=torch.float32)) / torch.log(torch.tensor(2.0, dtype=torch.float32))
-    return int(ratio.item()) + 1
+    return int(ratio.item())
 
 
 def _taps5(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, d: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
