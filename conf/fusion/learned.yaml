@@ -1,8 +1,9 @@
 # The learned fusion (mestereo.fusion.learned.LearnedFusion, docs/fusion.md): a small CNN shared by the
 # exposures, with the confidence measures as its inputs, says where each exposure is right. Its weights
 # (mestereo/weights/learned_fusion_sgbm.safetensors) were fitted with SGBM on procedural scenes by
-#   mestereo fit_fusion fusion=learned
-# and chosen on held-out procedural scenes; the JSON beside them holds the command, data and scores.
+#   mestereo fit_fusion fusion=learned learned.steps=300 learned.crop=[96,128]
+# and chosen on 24 held-out procedural scenes (bad-2, holes count as bad: confident 0.1729, this 0.1532);
+# the JSON beside them holds the command, data and every score.
 # backend=sgbm_wls has its own weights: fusion=learned_sgbm_wls.
 _target_: mestereo.fusion.learned.LearnedFusion
 weights: learned_fusion_sgbm

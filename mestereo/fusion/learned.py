@@ -132,10 +132,13 @@ class SetContext(nn.Module):
         self.mix = nn.Conv2d(3 * channels, channels, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        b, n = x.shape[:2]
-        pooled = torch.cat([x.mean(1, keepdim=True), x.amax(1, keepdim=True)], 2).expand(-1, n, -1, -1, -1)
-        joined = torch.cat([x, pooled], 2).flatten(0, 1)
-        return x + F.relu(self.mix(joined)).unflatten(0, (b, n))
+        b, n, c = x.shape[:3]
+        # the 1x1 convolution of the concatenation, split by its input blocks: the pooled terms are computed
+        # once per stack and broadcast over the exposures (no concatenated copy)
+        w = self.mix.weight
+        own = F.conv2d(x.flatten(0, 1), w[:, :c], self.mix.bias).unflatten(0, (b, n))
+        pooled = F.conv2d(x.mean(1), w[:, c : 2 * c]) + F.conv2d(x.amax(1), w[:, 2 * c :])
+        return x + F.relu(own + pooled[:, None])
 
 
 class FusionNet(nn.Module):
@@ -143,8 +146,7 @@ class FusionNet(nn.Module):
 
     A U-Net at 1/2 (``channels[0]``) and 1/4 (``channels[1]``) of the input resolution, shared by all
     exposures, with a :class:`SetContext` after every stage; its logits are upsampled (bilinear) and
-    added to a per-pixel linear term of the full-resolution features. Any ``H, W >= 1`` (padded to a
-    multiple of 4 and cropped back).
+    added to a per-pixel linear term of the full-resolution features. Any ``H, W >= 1``.
 
     Example:
         >>> FusionNet(13)(torch.rand(2, 3, 13, 13, 17)).shape
@@ -167,9 +169,8 @@ class FusionNet(nn.Module):
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         b, n, c, h, w = features.shape
         x = features.flatten(0, 1)
-        ph, pw = (-h) % 4, (-w) % 4
-        padded = F.pad(x, (0, pw, 0, ph), mode="replicate") if ph or pw else x
-        half = F.avg_pool2d(padded, 2)
+        # 2 x 2 means (the last row or column of an odd size averages what it has)
+        half = F.avg_pool2d(x, 2, ceil_mode=True) if h > 1 or w > 1 else x
         s1 = F.relu(self.stem(half))
         s1 = self.context1(s1.unflatten(0, (b, n))).flatten(0, 1)
         s2 = F.relu(self.down(s1))
@@ -178,8 +179,7 @@ class FusionNet(nn.Module):
         u = F.interpolate(s2, size=s1.shape[-2:], mode="bilinear", align_corners=False)
         u = F.relu(self.up(torch.cat([s1, u], 1)))
         u = self.context3(u.unflatten(0, (b, n))).flatten(0, 1)
-        logits = F.interpolate(self.head(u), size=padded.shape[-2:], mode="bilinear", align_corners=False)
-        logits = logits[..., :h, :w] + self.pixel(x)
+        logits = F.interpolate(self.head(u), size=(h, w), mode="bilinear", align_corners=False) + self.pixel(x)
         return logits.unflatten(0, (b, n))
 
 
@@ -192,10 +192,10 @@ def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         >>> w.flatten()
         tensor([0.5000, 0.0000, 0.5000])
     """
-    any_valid = valid.any(1, keepdim=True)
-    masked = torch.where(valid, logits, torch.full_like(logits, float("-inf")))
-    masked = torch.where(any_valid, masked, torch.zeros_like(logits))
-    return masked.softmax(1)
+    # a pixel without any valid exposure keeps its logits unmasked: 1 / N after the softmax
+    masked = logits.masked_fill(~(valid | ~valid.any(1, keepdim=True)), float("-inf"))
+    w = masked.softmax(1)
+    return torch.where(valid.any(1, keepdim=True), w, torch.full_like(w, 1.0 / logits.shape[1]))
 
 
 def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
