@@ -159,3 +159,20 @@ def test_pipeline_per_stack_cuda(benchmark, pairs, size):
         print(f"pipeline {name}: {statistics.median(values) * 1e3:.1f} ms per stack "
               f"(rounds {min(values) * 1e3:.1f}-{max(values) * 1e3:.1f})")
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+
+
+@pytest.mark.parametrize("name", ["du2cnn", "du2cnn_guided"])
+def test_profile_backend(benchmark, pairs, name):
+    """Where a backend's time goes: ``torch.profiler`` on one call on the 6 pairs (after a warm-up call),
+    the operators sorted by self CPU time (OpenCV's SGBM, the hints, is not an ATen operator)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    torch.set_num_threads(THREADS)
+    cv2.setNumThreads(THREADS)
+    net = _backend(BACKENDS[name])
+    _seconds(net, pairs)
+    with torch.inference_mode(), profile(activities=[ProfilerActivity.CPU]) as prof:
+        net(pairs)
+    table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
+    print(f"\n[{THREADS}-thread CPU, {name}, 6 pairs of 741x500]\n{table}")
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Mapping
 from typing import Any
@@ -187,8 +188,10 @@ class Du2CNN(nn.Module):
         padded = pad_to_multiple(pair, 32)
         hints, worker = None, None
         if self.hint_matcher is not None and self.hints:
-            # the classical matcher (OpenCV, which releases the GIL) runs beside the encoder: same result, less wait
-            worker = _Background(self._hints, pair)
+            # the classical matcher (OpenCV, which releases the GIL) runs beside the encoder where there is room
+            # for it (the network on a GPU, or spare CPU cores): the same result, less wait
+            spare = (os.cpu_count() or 1) >= 2 * torch.get_num_threads()
+            worker = _Background(self._hints, pair) if pair.device.type != "cpu" or spare else _Ready(self._hints(pair))
         views = padded.transpose(0, 1).flatten(0, 1).contiguous(memory_format=torch.channels_last)
         left, right = self.encoder_inputs(views).chunk(2)
         pairs = self.encoder.views(left, right)
@@ -249,6 +252,16 @@ class _Background:
         if self._error is not None:
             raise self._error
         return self._out
+
+
+class _Ready:
+    """A result computed already, with the interface of :class:`_Background`."""
+
+    def __init__(self, value) -> None:
+        self._value = value
+
+    def result(self):
+        return self._value
 
 
 def _plain(options: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -200,3 +200,19 @@ def test_inference_in_place_steps_leave_the_inputs_alone():
     with torch.no_grad():
         convex_upsample(torch.rand(1, 1, 4, 5, generator=g), mask, 2)
     assert torch.equal(mask, kept)
+
+
+def test_hints_beside_the_encoder_or_before_it_give_the_same_disparities(monkeypatch):
+    pytest.importorskip("cv2")
+    import os
+
+    net = Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, decoder={"channels": 32, "min_channels": 4},
+                 matching=TINY_MATCHING, guidance={"sgbm": {"num_disparities": 16}})
+    net = randomize(net, 16)
+    pair = torch.rand(1, 2, 3, 32, 64, generator=torch.Generator().manual_seed(17))
+    outs = []
+    for cores in (1, 64):  # no spare core: SGBM first; spare cores: SGBM in a thread beside the encoder
+        monkeypatch.setattr(os, "cpu_count", lambda cores=cores: cores)
+        with torch.inference_mode():
+            outs.append(net(pair))
+    torch.testing.assert_close(outs[0], outs[1], atol=0, rtol=0)
