@@ -25,7 +25,9 @@ RANKS = [
 RANK = {name: rank for rank, names in enumerate(RANKS) for name in names}
 
 #: Imported inside functions, so that the library works without them (extras, or tools for one path).
-OPTIONAL = ("cv2", "onnx", "onnxruntime", "onnxscript", "submitit", "OpenEXR", "Imath", "torch.utils.tensorboard")
+OPTIONAL = (
+    "cv2", "onnx", "onnxruntime", "onnxscript", "submitit", "OpenEXR", "Imath", "torch.utils.tensorboard", "triton",
+)
 
 
 def modules() -> dict[str, ast.Module]:

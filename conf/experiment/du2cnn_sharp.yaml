@@ -39,6 +39,7 @@ train:
     l1: 1.0
     ssim: 0.5
     grad: 0.5
+  loss_weights:
     sequence: 1.0
     gamma: 0.9
   augment:

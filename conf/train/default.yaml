@@ -24,16 +24,35 @@ resume: null                     # a run folder: continue it exactly from its la
 evaluate: true                   # at the end, score the trained pipeline on eval_data (summary.csv / .md)
 export: null                     # a .safetensors path: write the trained Du2CNN (+ .json) there at the end
 
+# The objects the loop builds, each a _target_ node (swap one with train.optimizer._target_=... and its keys):
+optimizer:                       # given the trainable parameters
+  _target_: torch.optim.AdamW
+  _partial_: true
+  lr: ${..lr}
+  betas: ${..betas}
+  eps: ${..eps}
+  weight_decay: ${..weight_decay}
+scheduler:                       # given the optimiser: linear warm-up, then a cosine down to min_lr * lr
+  _target_: mestereo.training.loop.warmup_cosine
+  _partial_: true
+  max_steps: ${..max_steps}
+  warmup_steps: ${..warmup_steps}
+  min_lr: ${..min_lr}
+
 loss:                            # DenseDepth-style, on valid pixels (mestereo.losses)
+  _target_: mestereo.losses.DisparityLoss
   l1: 1.0
   ssim: 1.0
   grad: 1.0
   ssim_window: 7
+loss_weights:
   fused: 1.0                     # weight of the same loss on the fused map (when the fusion is learnable)
   sequence: 1.0                  # deep supervision of a refining backend's earlier estimates (L1, mestereo.losses.sequence_loss)
   gamma: 0.9                     # their weights: gamma ** (steps before the output)
 
 augment:                         # mestereo.training.augment.AugmentSettings
+  _target_: mestereo.training.augment.AugmentSettings.create
+  _convert_: all
   crop: [96, 128]                # [height, width]; null: full images
   exposures: 2                   # exposures kept per item (a random subset, darkest first)
   ev_offset: 1.0                 # EV offset per item, uniform in [-ev_offset, ev_offset]

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import kornia
 import torch
@@ -90,8 +91,9 @@ class AugmentSettings:
     right_noise_sigma: float = 0.02
 
     @classmethod
-    def create(cls, options: Mapping | None) -> AugmentSettings:
-        options = dict(options or {})
+    def create(cls, options: Mapping | None = None, **keys: Any) -> AugmentSettings:
+        """The settings from a mapping and/or keywords (``train.augment``, a ``_target_`` node), checked."""
+        options = {**dict(options or {}), **keys}
         unknown = sorted(set(options) - set(cls.__dataclass_fields__))
         if unknown:
             raise ValueError(f"unknown augmentation options {unknown}; known: {sorted(cls.__dataclass_fields__)}")

@@ -19,6 +19,7 @@ import sys
 import time
 import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,7 @@ from mestereo.evaluation import visualize as vis
 from mestereo.evaluation.scene import run_scene
 from mestereo.evaluation.scoring import scene_rows, summarize
 from mestereo.evaluation.tables import SUMMARY_COLUMNS, results_markdown, write_csv
-from mestereo.losses import DisparityLoss, sequence_loss
+from mestereo.losses import sequence_loss
 from mestereo.models.checkpoint import latest
 from mestereo.models.pretrained import config_path_for
 from mestereo.training import checkpoint as ckpt
@@ -192,23 +193,44 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         teardown(context)
 
 
-def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopRequest | None = None) -> dict[str, Any]:
+@dataclass
+class Session:
+    """One training run while its steps run: what :func:`build` makes and the other stages use."""
+
+    cfg: DictConfig
+    run_dir: Path
+    context: Context
+    model: nn.Module            # the unwrapped model (checkpoints, export)
+    net: nn.Module              # what the steps call: the model, or its DDP wrapper
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LRScheduler
+    loss_fn: nn.Module
+    batches: StepBatches
+    loader: DataLoader
+    dtype: torch.dtype
+    amp: bool
+    end_to_end: bool            # the fusion has parameters: the fused map gets its own loss
+    start: int
+    identity: dict[str, Any]
+    metrics: MetricsLog | None = None
+    bar: Any = None
+    log: Any = print
+
+
+def warmup_cosine(optimizer: torch.optim.Optimizer, max_steps: int, warmup_steps: int,
+                  min_lr: float) -> torch.optim.lr_scheduler.LambdaLR:
+    """``train.scheduler``: the learning rate times :func:`schedule`'s factor at every step."""
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, schedule(int(max_steps), int(warmup_steps), float(min_lr)))
+
+
+def build(cfg: DictConfig, run_dir: Path, context: Context, log) -> Session:
+    """The model, the optimiser, the schedule and the loss (``train.optimizer``, ``train.scheduler``,
+    ``train.loss``: ``_target_`` nodes), the resumed state (``train.resume``), the augmented data and its
+    loader, in the order that keeps a resumed run's random streams exact."""
     t = cfg.train
-    check_settings(t)
-    request = request or StopRequest()
-    if t.threads:
-        torch.set_num_threads(int(t.threads))
-    main = context.main
-
-    def log(message: str) -> None:
-        if main:
-            tqdm.write(message, file=sys.stderr)
-
     model = build_model(cfg, context)
-    optimizer = torch.optim.AdamW(trainable(model), lr=float(t.lr), betas=tuple(t.betas),
-                                  eps=float(t.eps), weight_decay=float(t.weight_decay))
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, schedule(int(t.max_steps), int(t.warmup_steps),
-                                                                       float(t.min_lr)))
+    optimizer = instantiate(t.optimizer, _convert_="all")(trainable(model))
+    scheduler = instantiate(t.scheduler)(optimizer)
     state, resumed_dir = resume_state(cfg, model, log)
     start = 0
     if state is not None:
@@ -217,8 +239,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
         start = int(state["step"])
         ckpt.set_rng_state(state["rng"])
         run_dir = resumed_dir
-        factor = schedule(int(t.max_steps), int(t.warmup_steps), float(t.min_lr))(start)
-        before = apply_lr(optimizer, scheduler, float(t.lr), factor)
+        before = apply_lr(optimizer, scheduler, float(t.lr), scheduler.lr_lambdas[0](start))
         if before is not None:
             log(f"train.lr={t.lr} applied from step {start} on (the checkpoint's run had {before:g})")
     run_dir = Path(broadcast_object(str(run_dir), context))
@@ -232,7 +253,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
     rng = ckpt.rng_state()  # reading an item must not move the random streams a resumed run restored
     check_data(t, raw[0], str(cfg.data.get("name", "?")))
     ckpt.set_rng_state(rng)
-    dataset = AugmentedStereo(raw, OmegaConf.to_container(t.augment, resolve=True), seed=int(cfg.seed))
+    dataset = AugmentedStereo(raw, instantiate(t.augment), seed=int(cfg.seed))
     steps = max(0, int(t.max_steps) - start)
     batches = StepBatches(len(dataset), int(t.batch_size), context, int(cfg.seed), start=start, steps=steps)
     # its own generator: the loader's seed draw must not move the global RNG, which the model may use in its
@@ -240,55 +261,120 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
     loader = DataLoader(dataset, batch_sampler=batches, collate_fn=collate, num_workers=int(t.num_workers),
                         persistent_workers=False, generator=torch.Generator().manual_seed(int(cfg.seed)),
                         worker_init_fn=ignore_stop_signals)
-    loss_fn = DisparityLoss(**{k: t.loss[k] for k in ("l1", "ssim", "grad", "ssim_window")})
-    end_to_end = any(p.requires_grad for p in model.fusion.parameters())
     dtype = dtype_of(cfg)
-    amp = bool(t.amp) and context.device.type == "cuda" and dtype == torch.float32
+    return Session(
+        cfg=cfg, run_dir=run_dir, context=context, model=model, net=net, optimizer=optimizer,
+        scheduler=scheduler, loss_fn=instantiate(t.loss), batches=batches, loader=loader, dtype=dtype,
+        amp=bool(t.amp) and context.device.type == "cuda" and dtype == torch.float32,
+        end_to_end=any(p.requires_grad for p in model.fusion.parameters()), start=start,
+        identity=identity_of(cfg), log=log,
+    )
 
-    metrics = MetricsLog(run_dir / METRICS, start) if main else None
+
+def train_step(s: Session, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, float]:
+    """One optimisation step on ``batch``: the per-exposure loss, the deep supervision of a refining
+    backend's earlier estimates and, end to end, the fused map's loss (``train.loss_weights``). Returns the
+    logged values (:data:`LOGGED`, averaged over the processes) and the gradient norm before clipping."""
+    t, device, dtype = s.cfg.train, s.context.device, s.dtype
+    stack = batch["stereo"].to(device, dtype, non_blocking=True)
+    gt = batch["disparity"].to(device, dtype, non_blocking=True)
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=s.amp):
+        out = s.net(stack, return_intermediates=True)
+    disparities = out["disparities"].to(dtype)
+    n = disparities.shape[1]
+    terms = s.loss_fn.terms(disparities.flatten(0, 1), gt.repeat_interleave(n, dim=0))
+    loss = terms["loss"]
+    fused_loss = torch.zeros((), device=device, dtype=dtype)
+    deep_loss = torch.zeros((), device=device, dtype=dtype)
+    weights = t.loss_weights
+    if "sequence" in out and float(weights.sequence) > 0:
+        estimates = out["sequence"].to(dtype).flatten(1, 2)  # (S, B * N, 1, H, W)
+        deep_loss = sequence_loss(estimates, gt.repeat_interleave(n, dim=0), float(weights.gamma))
+        loss = loss + float(weights.sequence) * deep_loss
+    if s.end_to_end:
+        fused_loss = s.loss_fn(out["disparity"].to(dtype), gt)
+        loss = loss + float(weights.fused) * fused_loss
+    s.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    clip = float(t.grad_clip) if t.grad_clip else math.inf
+    grad_norm = torch.nn.utils.clip_grad_norm_(trainable(s.model), clip)
+    s.optimizer.step()
+    s.scheduler.step()
+    with torch.no_grad():
+        epe, bad3 = pixel_errors(out["disparity"].detach().to(dtype), gt)
+        logged = torch.stack([loss.detach(), terms["l1"].detach(), terms["ssim"].detach(), terms["grad"].detach(),
+                              fused_loss.detach(), deep_loss.detach(), epe, bad3])
+        if s.context.distributed:
+            torch.distributed.all_reduce(logged)
+            logged /= s.context.world
+    return logged, float(grad_norm)
+
+
+#: The values :func:`train_step` returns, in order (columns of ``metrics.csv``).
+LOGGED = ["loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3"]
+
+
+def save_checkpoint(s: Session, step: int, epoch: int | None = None) -> None:
+    """The checkpoint of ``step`` (main process only): the weights, the optimiser, the schedule and where
+    the data order stands."""
+    if not s.context.main:
+        return
+    order = {**s.identity["data_order"], "step": step}
+    if epoch is not None:
+        order["epoch"] = epoch
+    ckpt.save(s.run_dir, step, s.model, {"optimizer": s.optimizer.state_dict(), "scheduler": s.scheduler.state_dict(),
+                                         "data_order": order}, s.identity, keep=int(s.cfg.train.keep_checkpoints))
+
+
+def finish(s: Session, step: int) -> dict[str, Any]:
+    """After the last step (main process): the learning curve, the validation, the evaluation and the
+    export that ``train`` asks for, and ``train_summary.json``."""
+    t, run_dir = s.cfg.train, s.run_dir
+    summary: dict[str, Any] = {"run_dir": str(run_dir), "step": step}
+    if s.context.main:
+        s.metrics.close()
+        history.end_chunk(run_dir, step, "max_steps" if step >= int(t.max_steps) else "max_minutes")
+        model = s.model.float()  # the pictures, the evaluation and the export run in float32
+        learning_curve(run_dir / METRICS, run_dir / "learning_curve.png")
+        summary["validation"] = validate(s.cfg, model, run_dir, s.context.device)
+        if t.evaluate:
+            summary["evaluation"] = str(evaluate(s.cfg, model, run_dir))
+        if t.export:
+            summary["export"] = str(export_backend(s.cfg, model, t.export, step, run_dir))
+        (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        s.log(f"trained to step {step}; wrote {run_dir}")
+    return summary
+
+
+def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopRequest | None = None) -> dict[str, Any]:
+    """:func:`build`, then :func:`train_step` until ``train.max_steps`` (or the time budget, or a signal),
+    a :func:`save_checkpoint` every ``train.checkpoint_every`` steps and at the end, then :func:`finish`."""
+    t = cfg.train
+    check_settings(t)
+    request = request or StopRequest()
+    if t.threads:
+        torch.set_num_threads(int(t.threads))
+    main = context.main
+
+    def log(message: str) -> None:
+        if main:
+            tqdm.write(message, file=sys.stderr)
+
+    s = build(cfg, run_dir, context, log)
+    run_dir = s.run_dir
     if main:
-        history.start_chunk(run_dir, command_line(), start)
-    bar = tqdm(total=int(t.max_steps), initial=start, desc="train", unit="step", dynamic_ncols=True,
+        s.metrics = MetricsLog(run_dir / METRICS, s.start)
+        history.start_chunk(run_dir, command_line(), s.start)
+    bar = tqdm(total=int(t.max_steps), initial=s.start, desc="train", unit="step", dynamic_ncols=True,
                disable=not main)
     began = time.monotonic()
     budget = None if t.max_minutes is None else float(t.max_minutes) * 60
-    step, saved = start, start
-    identity = identity_of(cfg)
-    net.train()
-    for batch in loader:
+    step, saved = s.start, s.start
+    s.net.train()
+    for batch in s.loader:
         tick = time.monotonic()
-        stack = batch["stereo"].to(context.device, dtype, non_blocking=True)
-        gt = batch["disparity"].to(context.device, dtype, non_blocking=True)
-        with torch.autocast(context.device.type, dtype=torch.bfloat16, enabled=amp):
-            out = net(stack, return_intermediates=True)
-        disparities = out["disparities"].to(dtype)
-        n = disparities.shape[1]
-        terms = loss_fn.terms(disparities.flatten(0, 1), gt.repeat_interleave(n, dim=0))
-        loss = terms["loss"]
-        fused_loss = torch.zeros((), device=context.device, dtype=dtype)
-        deep_loss = torch.zeros((), device=context.device, dtype=dtype)
-        if "sequence" in out and float(t.loss.get("sequence", 0.0)) > 0:
-            estimates = out["sequence"].to(dtype).flatten(1, 2)  # (S, B * N, 1, H, W)
-            deep_loss = sequence_loss(estimates, gt.repeat_interleave(n, dim=0), float(t.loss.get("gamma", 0.9)))
-            loss = loss + float(t.loss.sequence) * deep_loss
-        if end_to_end:
-            fused_loss = loss_fn(out["disparity"].to(dtype), gt)
-            loss = loss + float(t.loss.fused) * fused_loss
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        clip = float(t.grad_clip) if t.grad_clip else math.inf
-        grad_norm = torch.nn.utils.clip_grad_norm_(trainable(model), clip)
-        optimizer.step()
-        scheduler.step()
+        logged, grad_norm = train_step(s, batch)
         step += 1
-
-        with torch.no_grad():
-            epe, bad3 = pixel_errors(out["disparity"].detach().to(dtype), gt)
-            logged = torch.stack([loss.detach(), terms["l1"].detach(), terms["ssim"].detach(),
-                                  terms["grad"].detach(), fused_loss.detach(), deep_loss.detach(), epe, bad3])
-            if context.distributed:
-                torch.distributed.all_reduce(logged)
-                logged /= context.world
         elapsed = time.monotonic() - began
         stop = budget is not None and elapsed > budget
         stop = bool(broadcast_object(stop, context)) if budget is not None else False
@@ -296,27 +382,22 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
         signalled = bool(broadcast_object(signalled, context)) if context.distributed else signalled
         stop = stop or signalled
         if main:
-            values = logged.tolist()
-            row = dict(zip(["loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3"], values))
-            pairs = stack.shape[0] * stack.shape[1] * context.world / max(time.monotonic() - tick, 1e-9)
-            row.update(step=step, epoch=batches.epoch_of(step - 1), lr=scheduler.get_last_lr()[0],
-                       grad_norm=float(grad_norm), pairs_per_s=pairs, elapsed_s=elapsed)
-            metrics.write(row)
+            row = dict(zip(LOGGED, logged.tolist()))
+            pairs = batch["stereo"].shape[0] * batch["stereo"].shape[1] * context.world / max(time.monotonic() - tick,
+                                                                                              1e-9)
+            row.update(step=step, epoch=s.batches.epoch_of(step - 1), lr=s.scheduler.get_last_lr()[0],
+                       grad_norm=grad_norm, pairs_per_s=pairs, elapsed_s=elapsed)
+            s.metrics.write(row)
             bar.update(1)
             bar.set_postfix(loss=f"{row['loss']:.3f}", epe=f"{row['epe']:.2f}", pairs_s=f"{pairs:.1f}")
         if step % int(t.checkpoint_every) == 0 or stop or step == int(t.max_steps):
-            if main:
-                ckpt.save(run_dir, step, model, {"optimizer": optimizer.state_dict(),
-                                                 "scheduler": scheduler.state_dict(),
-                                                 "data_order": {**identity["data_order"], "step": step,
-                                                                "epoch": batches.epoch_of(step)}},
-                          identity, keep=int(t.keep_checkpoints))
+            save_checkpoint(s, step, s.batches.epoch_of(step))
             saved = step
             barrier(context)
         if signalled:
             bar.close()
             if main:
-                metrics.close()
+                s.metrics.close()
                 history.end_chunk(run_dir, step, "signal")
             log(f"{request.name or 'a signal'}: stopped after step {step}, checkpoint written; continue with "
                 f"mestereo train train.resume={run_dir} (and the same overrides)")
@@ -326,23 +407,9 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
             break
     request.release()
     bar.close()
-    if main and saved != step:
-        ckpt.save(run_dir, step, model, {"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-                                         "data_order": {**identity["data_order"], "step": step}},
-                  identity, keep=int(t.keep_checkpoints))
-    summary: dict[str, Any] = {"run_dir": str(run_dir), "step": step}
-    if main:
-        metrics.close()
-        history.end_chunk(run_dir, step, "max_steps" if step >= int(t.max_steps) else "max_minutes")
-        model.float()  # the pictures, the evaluation and the export run in float32
-        learning_curve(run_dir / METRICS, run_dir / "learning_curve.png")
-        summary["validation"] = validate(cfg, model, run_dir, context.device)
-        if t.evaluate:
-            summary["evaluation"] = str(evaluate(cfg, model, run_dir))
-        if t.export:
-            summary["export"] = str(export_backend(cfg, model, t.export, step, run_dir))
-        (run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        log(f"trained to step {step}; wrote {run_dir}")
+    if saved != step:
+        save_checkpoint(s, step)
+    summary = finish(s, step)
     barrier(context)
     return summary
 
@@ -352,8 +419,7 @@ def validation_set(cfg: DictConfig) -> AugmentedStereo:
     node = cfg.data.dataset
     overrides = {"seed": int(cfg.seed) + int(cfg.train.validation.seed_offset)} if "seed" in node else {}
     dataset = instantiate(node, **overrides)
-    return AugmentedStereo(dataset, OmegaConf.to_container(cfg.train.augment, resolve=True), seed=int(cfg.seed),
-                           enabled=False)
+    return AugmentedStereo(dataset, instantiate(cfg.train.augment), seed=int(cfg.seed), enabled=False)
 
 
 @torch.no_grad()
