@@ -287,7 +287,7 @@ def test_the_fill_uses_the_left_images_of_the_weights_it_blends():
 
 
 def test_shipped_presets_compose_and_load():
-    for name in ("learned", "learned_sgbm_wls"):
+    for name in ("learned", "learned_sgbm_wls", "learned_du2cnn"):
         fusion = instantiate(compose(["backend=sgbm", f"fusion={name}"]).fusion)
         assert isinstance(fusion, LearnedFusion) and fusion.fill
         info = read_weights_info(compose([f"fusion={name}"]).fusion.weights)
