@@ -4,7 +4,7 @@
 #   mestereo fit_fusion fusion=learned learned.steps=300 learned.crop=[96,128]
 # and chosen on 24 held-out procedural scenes (bad-2, holes count as bad: confident 0.1729, this 0.1532);
 # the JSON beside them holds the command, data and every score.
-# backend=sgbm_wls has its own weights: fusion=learned_sgbm_wls.
+# backend=sgbm_wls and backend=du2cnn have their own weights: fusion=learned_sgbm_wls, fusion=learned_du2cnn.
 _target_: mestereo.fusion.learned.LearnedFusion
 weights: learned_fusion_sgbm
 consistency: true
