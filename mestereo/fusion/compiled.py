@@ -18,6 +18,7 @@ import os
 import shutil
 import time
 import warnings
+import weakref
 from collections.abc import Callable
 from typing import Any
 
@@ -140,10 +141,14 @@ class CompiledFusion(nn.Module):
         return time.perf_counter() - start
 
 
+# one wrapper per (module, backend, mode); a wrapper holds its module, so an entry lives as long as the process
+_WRAPPERS: weakref.WeakKeyDictionary[nn.Module, dict[tuple, CompiledFusion]] = weakref.WeakKeyDictionary()
+
+
 def compiled(fusion: nn.Module, backend: str | Callable = "inductor", mode: str | None = None) -> CompiledFusion:
     """The :class:`CompiledFusion` of ``fusion``, the same object on every call (its graphs stay warm).
 
-    The wrapper is kept in the module's ``__dict__`` (not as a submodule: the state dict is unchanged).
+    The module itself is left as it is (its state dict, copies and pickles do not change).
 
     Example:
         >>> from mestereo import DisparityFusion
@@ -151,7 +156,7 @@ def compiled(fusion: nn.Module, backend: str | Callable = "inductor", mode: str 
         >>> compiled(f, backend="eager") is compiled(f, backend="eager")
         True
     """
-    per_module = fusion.__dict__.setdefault("_compiled_fusions", {})
+    per_module = _WRAPPERS.setdefault(fusion, {})
     key = (backend, mode)
     if key not in per_module:
         per_module[key] = CompiledFusion(fusion, backend=backend, mode=mode)

@@ -1,3 +1,4 @@
+import copy
 import os
 
 import pytest
@@ -96,7 +97,8 @@ def test_input_errors_are_the_eager_ones_and_the_wrapper_is_cached():
     fusion = DisparityFusion()
     fast = compiled(fusion, backend="eager")
     assert compiled(fusion, backend="eager") is fast
-    assert list(fusion.state_dict()) == list(DisparityFusion().state_dict())  # not a submodule
+    assert list(fusion.state_dict()) == list(DisparityFusion().state_dict())  # the module is left as it is
+    copy.deepcopy(fusion)
     with pytest.raises(TypeError, match="fusion"):
         CompiledFusion("not a module")
 
