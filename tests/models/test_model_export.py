@@ -18,17 +18,25 @@ def stack():
     return torch.rand(1, 3, 2, 3, 45, 70, generator=torch.Generator().manual_seed(3))
 
 
+def _eager(model, x):
+    """Eager output on the route torch.export traces (autograd on: the parameters need gradients). Under
+    no_grad the correlation and BatchNorm take inference routes equal within float rounding, not bit for bit
+    (tests/models/test_inference.py checks those)."""
+    with torch.enable_grad():
+        return model(x).detach()
+
+
 def test_torch_export_du2cnn_matches_eager(compact, stack):
     pair = stack[:, 0]
     program = torch.export.export(compact.du2cnn, (pair,))
     with torch.no_grad():
-        torch.testing.assert_close(program.module()(pair), compact.du2cnn(pair))
+        torch.testing.assert_close(program.module()(pair), _eager(compact.du2cnn, pair))
 
 
 def test_torch_export_mestereo_du2cnn_matches_eager(compact, stack):
     program = torch.export.export(compact, (stack,))
     with torch.no_grad():
-        torch.testing.assert_close(program.module()(stack), compact(stack))
+        torch.testing.assert_close(program.module()(stack), _eager(compact, stack))
 
 
 def test_torch_compile_full_graph_matches_eager(compact, stack):
