@@ -2,7 +2,7 @@
 # the embedded sample by default, with pictures and a table against its ground truth. The demo shows the
 # confidence-aware fusion; fusion=fixed gives the paper's.
 defaults:
-  - config
+  - method
   - override fusion: confident
   - _self_
 

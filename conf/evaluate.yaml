@@ -3,7 +3,7 @@
 # data=folder) by their agreement with SGBM's left-right consistent pixels. With -m (e.g. -m fusion=fixed,no_pyramid)
 # every job writes its summary and the collector below writes one comparison table in the sweep folder.
 defaults:
-  - config
+  - method
   - override fusion: confident  # the apps' fusion; fusion=fixed gives the paper's
   - _self_
 

@@ -2,7 +2,7 @@
 # lighting conditions (never on the evaluation sample), with the configured backend, and write the
 # result as a fusion preset (conf/fusion/confident.yaml was made this way).
 defaults:
-  - config
+  - method
   - override backend: sgbm  # conf/fusion/confident.yaml was fitted on SGBM; backend=du2cnn fits the network's
   - _self_
 

@@ -4,7 +4,7 @@
 # Input: data.root=<folder> (layout: mestereo.data.folder), or explicit lists:
 #   data.root=null data.dataset.left=[a.png,b.png] data.dataset.right=[c.png,d.png] data.dataset.calib=calib.txt
 defaults:
-  - config
+  - method
   - hdr: debevec  # the left view's radiance map (fused_radiance.hdr/.exr/.png); hdr=robertson merges with Robertson's
   - override fusion: confident  # the apps' fusion; fusion=fixed gives the paper's
   - override data: folder

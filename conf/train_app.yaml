@@ -1,10 +1,15 @@
-# The primary config of `mestereo train`: the root config with
-# procedural scenes as the training data. Pick a named run with experiment=<name> (conf/experiment/).
+# The primary config of `mestereo train`: the model (with its fusion), the training data (procedural
+# scenes), the training settings and the image fusion its final evaluation uses. Pick a named run with
+# experiment=<name> (conf/experiment/).
 defaults:
-  - config
+  - base
+  - model: du2cnn_compact
+  - fusion: fixed
+  - image_fusion: mertens
+  - data: procedural
+  - train: default
   - _self_                       # before the experiment, so that an experiment can set everything below
   - optional experiment: null
-  - override data: procedural
 
 hydra:
   run:

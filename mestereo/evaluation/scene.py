@@ -162,11 +162,16 @@ def reference_backend(cfg: DictConfig) -> DictConfig | None:
 
 def build_reference(cfg: DictConfig) -> nn.Module | None:
     """The reference pipeline: the ``evaluate.reference`` backend with the evaluated fusion, in evaluation
-    mode on ``cfg.device``; ``None`` when ``evaluate.reference`` is null."""
+    mode on ``cfg.device``; ``None`` when ``evaluate.reference`` is null. The reference fuses without
+    filling (``fill=False`` where the fusion has the key), so that SGBM's holes stay holes: help / harm are
+    counted on the pixels SGBM matched, and bad-3 on its holes is ours where it has none."""
     backend = reference_backend(cfg)
     if backend is None:
         return None
-    return StereoFusionPipeline(instantiate(backend), instantiate(cfg.fusion)).to(cfg.device).eval()
+    fusion = cfg.fusion
+    if "fill" in fusion:
+        fusion = OmegaConf.merge(fusion, {"fill": False})
+    return StereoFusionPipeline(instantiate(backend), instantiate(fusion)).to(cfg.device).eval()
 
 
 def is_reference(cfg: DictConfig) -> bool:

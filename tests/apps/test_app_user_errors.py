@@ -86,6 +86,10 @@ def test_evaluate_without_reference_needs_ground_truth(tmp_path):
         (["evaluate", "fusion.sigma=-1"], ["sigma must be positive"]),
         (["evaluate", "evaluate.limit=0"], ["evaluate.limit=0"]),
         (["demo", "demo.scene=3"], ["demo.scene=3", "scenes 0..0"]),
+        # an override the app does not read is an error, not a no-op
+        (["demo", "train.lr=1"], ["Could not override 'train.lr'"]),
+        (["evaluate", "model=du2cnn_sharp"], ["model"]),
+        (["train", "backend=sgbm"], ["backend"]),
     ],
 )
 def test_bad_overrides(args, words, tmp_path):
