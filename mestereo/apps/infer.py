@@ -20,6 +20,7 @@ value); the point cloud keeps the pixels whose confidence is at least ``infer.mi
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -41,8 +42,10 @@ from mestereo.apps.io import (
 from mestereo.apps.tiling import fit_to_memory
 from mestereo.config import config_dir
 from mestereo.data.calib import check_depth_range
-from mestereo.errors import user_input
+from mestereo.errors import UserError, user_input
+from mestereo.evaluation import visualize as vis
 from mestereo.evaluation.scene import SceneResult, build_method, hdr_config, run_scene, with_radiance
+from mestereo.fusion.holes import fused_confidence
 from mestereo.geometry import disparity_to_depth, disparity_to_points, write_ply
 
 
@@ -58,15 +61,11 @@ def camera(calib: Mapping[str, object]) -> dict[str, object]:
 
 def confidence_of(result: SceneResult) -> torch.Tensor:
     """The fused map's confidence ``(1, H, W)`` in [0, 1] (:func:`~mestereo.fusion.holes.fused_confidence`)."""
-    from mestereo.fusion.holes import fused_confidence
-
     return fused_confidence(result.disparities[None], result.weights[None], result.fused[None])[0]
 
 
 def write_confidence(folder: Path, confidence: torch.Tensor) -> list[Path]:
     """``fused_confidence.pfm`` and its grey picture ``fused_confidence.png`` (black 0, white 1)."""
-    from mestereo.evaluation import visualize as vis
-
     return [write_map_pfm(folder / "fused_confidence.pfm", confidence),
             vis.write_png(folder / "fused_confidence.png", vis.grey(confidence))]
 
@@ -111,8 +110,6 @@ def write_outputs(
 
 def min_confidence(cfg: DictConfig) -> float:
     """``infer.min_confidence`` in [0, 1], or a :class:`~mestereo.errors.UserError`."""
-    from mestereo.errors import UserError
-
     value = cfg.infer.get("min_confidence", 0.0)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
         raise UserError(f"infer.min_confidence={value}: give a number in [0, 1]")
@@ -127,7 +124,9 @@ def run(cfg: DictConfig) -> Path:
     pipeline, image_fusion = build_method(cfg)
     hdr = hdr_config(cfg)
     out = output_dir()
+    seconds = []
     for i in tqdm(range(count), desc="infer", unit="scene", dynamic_ncols=True, disable=count == 1):
+        began = time.perf_counter()
         with user_input(f"scene {i + 1}"):
             item = scenes[i]
         fitted = fit_to_memory(pipeline, item, cfg.infer, choice("backend"))
@@ -135,8 +134,29 @@ def run(cfg: DictConfig) -> Path:
         write_outputs(out if count == 1 else out / scene_folder(i, result.name), result,
                       ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"),
                       min_confidence=keep)
+        seconds.append(time.perf_counter() - began)
+    if count > 1:
+        print(sequence_rate(seconds))
     print(f"wrote {out}")
     return out
+
+
+def sequence_rate(seconds: list[float]) -> str:
+    """The line ``infer`` prints after a folder of frames: frames per second over all of them (read, match,
+    fuse, write), and after the first, whose time includes the warm-up (the model and any compiled graph are
+    built once and stay for the next frames).
+
+    Example:
+        >>> sequence_rate([2.0, 0.5, 0.5])
+        '3 frames in 3.0 s: 1.00 frames/s (2.00 frames/s after the first, whose 2.0 s include the warm-up)'
+    """
+    total = sum(seconds)
+    line = f"{len(seconds)} frames in {total:.1f} s: {len(seconds) / total:.2f} frames/s"
+    if len(seconds) > 1:
+        rest = seconds[1:]
+        line += (f" ({len(rest) / sum(rest):.2f} frames/s after the first, whose {seconds[0]:.1f} s include the "
+                 "warm-up)")
+    return line
 
 
 @hydra.main(config_path=str(config_dir()), config_name="infer", version_base="1.3")

@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 from app_helpers import BASELINE, QUARTER_DOFFS, SHRINK, run_app, write_exposure_folder
@@ -102,3 +104,8 @@ def test_a_folder_of_scenes_gives_one_folder_each(tmp_path):
     assert run.code == 0, run.err
     for folder in ("001-a", "002-b"):
         assert read_pfm(tmp_path / "out" / folder / "fused_disparity.pfm").shape == SIZE
+    # a folder of frames is a sequence: one model for all of them, and the rate it ran at
+    rate = re.search(r"2 frames in ([\d.]+) s: ([\d.]+) frames/s \(([\d.]+) frames/s after the first", run.out)
+    assert rate, run.out
+    total, fps, after = (float(g) for g in rate.groups())
+    assert fps == pytest.approx(2 / total, rel=0.1) and after > 0
