@@ -30,7 +30,7 @@ demo: $(STAMP)
 	$(BIN)/mestereo demo
 
 bench: $(STAMP)
-	OMP_NUM_THREADS=2 $(BIN)/python -m pytest benchmarks -q -s --benchmark-only --benchmark-columns=min,median,rounds
+	OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=2 $(BIN)/python -m pytest benchmarks -q -s --benchmark-only --benchmark-columns=min,median,rounds
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

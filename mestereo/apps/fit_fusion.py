@@ -10,12 +10,17 @@ scenes is written as ``confident.yaml`` (and to ``fit.preset_path``).
 
 from __future__ import annotations
 
+import json
+import platform
 import sys
+import time
+from pathlib import Path
 
 import hydra
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
+from safetensors.torch import save_file
 from tqdm import tqdm
 
 from mestereo.apps.errors import reporting_user_errors
@@ -119,13 +124,6 @@ def learned_preset_yaml(cfg: DictConfig, method: str, command: str, scores: dict
 
 def run_learned(cfg: DictConfig) -> torch.nn.Module:
     """Fit a :class:`~mestereo.fusion.learned.LearnedFusion`'s network on procedural scenes; returns the best."""
-    import json
-    import platform
-    import time
-
-    from omegaconf import OmegaConf
-    from safetensors.torch import save_file
-
     torch.manual_seed(cfg.seed)
     lc = cfg.learned
     start = time.perf_counter()
@@ -202,8 +200,6 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
     text = learned_preset_yaml(cfg, method, command.strip(), scores, name)
     (out / "learned.yaml").write_text(text)
     if lc.weights_path:
-        from pathlib import Path
-
         target = Path(lc.weights_path)
         target.write_bytes(weights.read_bytes())
         target.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")

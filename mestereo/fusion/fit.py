@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from mestereo.fusion.learned import fusion_features, masked_softmax
+
 
 @dataclass
 class FusionSample:
@@ -122,8 +124,6 @@ class LearnedSample:
 
 def learned_samples(fusion: nn.Module, samples: Sequence[FusionSample]) -> list[LearnedSample]:
     """The network inputs of ``fusion`` (a :class:`~mestereo.fusion.learned.LearnedFusion`) for every sample."""
-    from mestereo.fusion.learned import fusion_features
-
     out = []
     with torch.no_grad():
         for s in samples:
@@ -223,8 +223,6 @@ def fit_learned_fusion(
     Returns:
         the objective at every step.
     """
-    from mestereo.fusion.learned import masked_softmax
-
     if not samples:
         raise ValueError("fit_learned_fusion needs at least one sample")
     params = [p for p in fusion.net.parameters() if p.requires_grad]

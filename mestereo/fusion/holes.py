@@ -6,6 +6,7 @@ import math
 
 import torch
 
+from mestereo.fusion.measures import grey
 from mestereo.fusion.pyramid import pyr_down, pyr_up
 
 
@@ -171,8 +172,6 @@ def fill_holes(
     """
     if images is None:
         return push_pull_fill(fused, known)
-    from mestereo.fusion.measures import grey
-
     guide = grey(images.to(fused.dtype)).mean(1)
     return guided_fill(fused, known, guide, sigma)
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import torch
 import torch.nn.functional as F
+from safetensors.torch import load_file
 from torch import nn
 
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
@@ -330,8 +331,6 @@ class LearnedFusion(nn.Module):
 
     def load(self, weights: str | PathLike) -> LearnedFusion:
         """Load the network's weights from a ``.safetensors`` file or a shipped name; returns ``self``."""
-        from safetensors.torch import load_file
-
         path = shipped_weights(weights)
         if not path.is_file():
             raise FileNotFoundError(f"learned fusion weights not found: {path}")

@@ -22,6 +22,7 @@ from torch import nn
 
 from mestereo.models.checkpoint import latest, load_state_dict_strict, read_identity, read_state_dict
 from mestereo.models.du2cnn import Du2CNN
+from mestereo.models.inference import optimize_for_inference
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "du2cnn_compact.safetensors"
@@ -156,8 +157,6 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()
     if optimize:
-        from mestereo.models.inference import optimize_for_inference
-
         options = {} if optimize is True else dict(optimize)
         net = optimize_for_inference(net, inplace=True, **options)
     if max_disparity is not None:
