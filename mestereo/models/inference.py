@@ -121,7 +121,7 @@ def optimize_for_inference(model: nn.Module, channels_last: bool = True, fold_ba
     """A copy of ``model`` (eval mode) made cheaper to run, with the same output within float tolerance.
 
     Args:
-        model: any network, e.g. :class:`~mestereo.Du2CNN` or the :class:`~mestereo.models.pretrained.ScaledStereo`
+        model: any network, e.g. :class:`~mestereo.Du2CNN` or the :class:`~mestereo.models.scaled.ScaledStereo`
             that wraps one.
         channels_last: convolution weights laid out channels-last (the layout the networks' activations use).
         fold_batchnorm: every BatchNorm after a convolution folded into it (:func:`fold_batch_norms`).

@@ -16,13 +16,13 @@ from pathlib import Path
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from hydra.utils import instantiate
 from torch import nn
 
 from mestereo.models.checkpoint import latest, load_state_dict_strict, read_identity, read_state_dict
 from mestereo.models.du2cnn import Du2CNN
 from mestereo.models.inference import optimize_for_inference
+from mestereo.models.scaled import ScaledStereo
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "du2cnn_compact.safetensors"
@@ -56,47 +56,6 @@ def read_info(weights: str | PathLike | None = None) -> dict:
         raise FileNotFoundError(f"{path}: the config of the weights is missing (it is written with them by "
                                 "mestereo train train.export=<file>.safetensors)")
     return json.loads(path.read_text())
-
-
-class ScaledStereo(nn.Module):
-    """Run a stereo network at a lower resolution than the input and bring its disparity back.
-
-    Pair ``(B, 2, 3, H, W)`` -> disparity ``(B, 1, H, W)``: both views resized (bilinear, antialiased)
-    to ``scale`` times the input size, or to ``width`` pixels wide (aspect kept; never enlarged), the
-    network's disparity resized back and multiplied by the width ratio (pixels of the input). A
-    network trained on small images matches disparities of the size it saw; this keeps a large input
-    in that range (and is faster). ``scale=1`` and no ``width`` run the network as it is.
-
-    Example:
-        >>> class Shift(nn.Module):
-        ...     def forward(self, pair):
-        ...         return pair.new_full((pair.shape[0], 1, *pair.shape[-2:]), 5.0)
-        >>> ScaledStereo(Shift(), 0.5)(torch.rand(1, 2, 3, 20, 30))[0, 0, 0, 0]
-        tensor(10.)
-        >>> ScaledStereo(Shift(), width=10)(torch.rand(1, 2, 3, 20, 30))[0, 0, 0, 0]
-        tensor(15.)
-    """
-
-    def __init__(self, net: nn.Module, scale: float = 1.0, width: int | None = None) -> None:
-        super().__init__()
-        if not 0 < scale <= 1:
-            raise ValueError(f"scale must be in (0, 1], got {scale}")
-        if width is not None and int(width) < 1:
-            raise ValueError(f"width must be a positive number of pixels, got {width}")
-        self.net = net
-        self.scale = float(scale)
-        self.width = None if width is None else int(width)
-
-    def forward(self, pair: torch.Tensor) -> torch.Tensor:
-        b, v, c, h, w = pair.shape
-        scale = self.scale if self.width is None else min(1.0, self.width / w)
-        if scale == 1:
-            return self.net(pair)
-        size = (max(1, round(h * scale)), max(1, round(w * scale)))
-        small = F.interpolate(pair.flatten(0, 1), size=size, mode="bilinear", antialias=True, align_corners=False)
-        disparity = self.net(small.clamp(0, 1).unflatten(0, (b, v)))
-        back = F.interpolate(disparity, size=(h, w), mode="bilinear", align_corners=False)
-        return back * (w / size[1])
 
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,

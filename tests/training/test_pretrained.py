@@ -11,10 +11,10 @@ import torch.nn.functional as F
 from mestereo import MEStereoDu2CNN
 from mestereo.models.pretrained import (
     DEFAULT_WEIGHTS,
-    ScaledStereo,
     pretrained_du2cnn,
     read_info,
 )
+from mestereo.models.scaled import ScaledStereo
 
 # EPE (px, on the half-size sample, simulated EV -2/0/+2 exposures) the shipped model must stay below:
 # measured 2.03 px when the weights were shipped (see the README's training section).

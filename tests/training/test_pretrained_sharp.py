@@ -9,7 +9,8 @@ from hydra import initialize_config_dir
 from omegaconf import OmegaConf
 
 from mestereo.config import compose, config_dir
-from mestereo.models.pretrained import ScaledStereo, pretrained_du2cnn, read_info, shipped
+from mestereo.models.pretrained import pretrained_du2cnn, read_info, shipped
+from mestereo.models.scaled import ScaledStereo
 
 SHARP = shipped("du2cnn_sharp")
 
