@@ -36,7 +36,8 @@ def test_non_editable_install_finds_the_configs(tmp_path):
     # every module of the source tree is in the installed copy (a folder without __init__.py would be left out)
     names = sorted(".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
                    for p in (ROOT / "mestereo").rglob("*.py"))
-    probe = f"import importlib; [importlib.import_module(n) for n in {names!r}]; import mestereo; print(mestereo.__file__)"
+    probe = (f"import importlib; [importlib.import_module(n) for n in {names!r}]; "
+             "import mestereo; print(mestereo.__file__)")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert Path(out.stdout.strip()).resolve().is_relative_to(target.resolve())

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -87,7 +88,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     name, rest = args[0], args[1:]
     if name not in APPS:
         return report("mestereo", f"unknown app {name!r} (choose from {', '.join(APPS)})")
-    return run_app(name, rest)
+    status = run_app(name, rest)
+    if status == 130:
+        # interrupted, and the app has said what it kept: a second Ctrl-C while the process winds down
+        # must not turn the clean exit into a death by signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
 
 
 if __name__ == "__main__":

@@ -1,1 +1,2 @@
-"""The fusion stage: weight measures, pyramids, disparity fusion (fixed, confidence-aware and learned) and Mertens exposure fusion."""
+"""The fusion stage: weight measures, pyramids, disparity fusion (fixed, confidence-aware and learned)
+and Mertens exposure fusion."""

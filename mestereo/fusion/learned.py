@@ -32,6 +32,7 @@ from mestereo.fusion.confidence import check_response, lr_consistency, signal_to
 from mestereo.fusion.disparity_fusion import _all_valid, _check_inputs
 from mestereo.fusion.holes import fill_across_exposures, fill_holes
 from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
+from mestereo.fusion.parameters import check_real
 from mestereo.fusion.weights import weighted_median
 
 #: The per-exposure input channels of the network, in order.
@@ -301,8 +302,8 @@ class LearnedFusion(nn.Module):
         if isinstance(window, bool) or not isinstance(window, int) or window < 1 or window % 2 == 0:
             raise ValueError(f"window must be a positive odd integer, got {window!r}")
         for name, value in (("sigma", sigma), ("tau", tau), ("fill_sigma", fill_sigma)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+            if not check_real(value, name) > 0:  # the words of DisparityFusion's checks
+                raise ValueError(f"{name} must be positive, got {value!r}")
         if len(channels) != 2 or any(isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in channels):
             raise ValueError(f"channels must be two positive integers, got {channels!r}")
         self.consistency = bool(consistency)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -30,8 +31,10 @@ def command_environment() -> dict[str, str]:
 def start_command(*args: str, cwd: str | Path | None = None) -> subprocess.Popen:
     """``mestereo <args>`` started as a child process (to signal it, or to run two at once)."""
     command = [sys.executable, "-m", "mestereo.apps.cli", *args]
+    # as from a terminal: Ctrl-C acts (a test runner's worker may ignore SIGINT, and children inherit that)
     return subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=command_environment())
+                            env=command_environment(),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def run_command(*args: str, cwd: str | Path | None = None, timeout: float = 300) -> Run:

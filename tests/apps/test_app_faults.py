@@ -222,7 +222,8 @@ def test_images_above_the_limit_are_refused_with_the_estimate_or_tiled(scene, tm
 def test_a_fusion_value_that_is_not_a_number_names_the_key(tmp_path):
     assert_user_error(run_app("evaluate", *FAST, "fusion.sigma=abc", f"hydra.run.dir={tmp_path}"),
                       "fusion.sigma must be a real number", "'abc'")
-    assert_user_error(run_app("evaluate", *FAST, "fusion.contrast=nan", f"hydra.run.dir={tmp_path}"),
+    assert_user_error(run_app("evaluate", *FAST, "fusion=confident", "fusion.contrast=nan",
+                              f"hydra.run.dir={tmp_path}"),
                       "fusion.contrast must be finite")
 
 

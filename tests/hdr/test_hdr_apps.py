@@ -126,8 +126,9 @@ def test_point_cloud_carries_the_radiance(inferred):
     end = data.index(b"end_header\n") + len(b"end_header\n")
     header, body = data[:end].decode("ascii").splitlines(), data[end:]
     assert header[-4:-1] == ["property float hdr_red", "property float hdr_green", "property float hdr_blue"]
-    depth = read_pfm(inferred / "depth.pfm")
-    known = np.isfinite(depth) & (depth > 0)  # a point wherever the depth is valid
+    depth, confidence = read_pfm(inferred / "depth.pfm"), read_pfm(inferred / "fused_confidence.pfm")
+    # a point wherever the depth is valid and the fusion is confident (infer.min_confidence, 0.5)
+    known = np.isfinite(depth) & (depth > 0) & (confidence >= 0.5)
     table = np.frombuffer(body, dtype=[("xyz", "<f4", 3), ("rgb", "u1", 3), ("hdr", "<f4", 3)])
     assert len(table) == known.sum() > 0.5 * known.size
     radiance = read_radiance_cv(inferred / "fused_radiance.hdr")[known]  # row-major, as the vertices

@@ -28,8 +28,8 @@ def test_killed_and_resumed_run_matches_the_straight_run(tmp_path):
     assert straight.returncode == 0, straight.stderr
 
     killed_dir = tmp_path / "killed"
-    child = subprocess.Popen([sys.executable, "-m", "mestereo.apps.cli", "train", *common, f"hydra.run.dir={killed_dir}"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=environment())
+    command = [sys.executable, "-m", "mestereo.apps.cli", "train", *common, f"hydra.run.dir={killed_dir}"]
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=environment())
     deadline = time.monotonic() + 120
     while rows(killed_dir) <= EVERY and child.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
