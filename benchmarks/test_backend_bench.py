@@ -38,6 +38,7 @@ from mestereo.stereo.sgbm import SGBMStereo
 THREADS = 2
 ROUNDS = 5
 BACKENDS = {
+    "sgbm_wls": ["backend=sgbm_wls"],  # the apps' default backend (SGBM + OpenCV's left-right WLS filter)
     "du2cnn": ["backend=du2cnn"],
     "du2cnn_guided_no_hints": ["backend=du2cnn_guided", "backend.hints=false"],
     "du2cnn_guided": ["backend=du2cnn_guided"],
