@@ -17,8 +17,10 @@ from mestereo.fusion.weights import combine_weights, weighted_median
 
 
 def _check_inputs(
-    disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
+    disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None,
+    needs_right: bool = False,
 ) -> None:
+    """The fusions' inputs; ``needs_right``: the fusion weights by left-right consistency."""
     if disparities_right is not None:
         check_tensor(disparities_right, "disparities_right")
         if disparities_right.shape != getattr(disparities, "shape", None):
@@ -34,6 +36,8 @@ def _check_inputs(
     check_float(images, "images")
     check_same_sizes(disparities, "disparities", images, "images", dims=(0, 1, 3, 4))
     check_range(images, "images")
+    if needs_right and disparities_right is None:
+        raise ValueError("disparities_right is needed: this fusion weights by left-right consistency")
 
 
 def _all_valid(disparities: torch.Tensor) -> bool:
@@ -159,9 +163,7 @@ class DisparityFusion(nn.Module):
         self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
     ) -> torch.Tensor:
         """Normalised fusion weights ``(B, N, 1, H, W)``; 0 on invalid pixels, sum 1 over N."""
-        _check_inputs(disparities, images, disparities_right)
-        if self.needs_right and disparities_right is None:
-            raise ValueError("disparities_right is needed: this fusion weights by left-right consistency")
+        _check_inputs(disparities, images, disparities_right, self.needs_right)
         complete = _all_valid(disparities)
         valid = None if complete else disparities.isfinite()
         dt = disparities.dtype

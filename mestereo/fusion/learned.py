@@ -346,9 +346,7 @@ class LearnedFusion(nn.Module):
         self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
     ) -> torch.Tensor:
         """The network's logit per exposure and pixel ``(B, N, 1, H, W)`` (before the masked softmax)."""
-        _check_inputs(disparities, images, disparities_right)
-        if self.needs_right and disparities_right is None:
-            raise ValueError("disparities_right is needed: this fusion weights by left-right consistency")
+        _check_inputs(disparities, images, disparities_right, self.needs_right)
         right = disparities_right if self.consistency else None
         features = fusion_features(disparities, images, right, self.window, self.response, self.sigma, self.tau)
         param = next(self.net.parameters())
