@@ -4,6 +4,7 @@
 defaults:
   - method
   - override backend: sgbm  # conf/fusion/confident.yaml was fitted on SGBM; backend=du2cnn fits the network's
+  - override data: procedural  # the scenes (data.dataset.* options apply; the fit: keys set size, seeds, lighting)
   - _self_
 
 fit:

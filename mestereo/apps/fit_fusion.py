@@ -1,16 +1,18 @@
 """``mestereo fit_fusion``: fit a confidence-aware disparity fusion on procedural scenes, write it as a preset.
 
-Scenes come from :class:`mestereo.data.ProceduralStereo` under a spread of lighting presets, spans,
-camera responses and exposure spacings; the configured backend matches every exposure (left and
-right views) once; then a learnable :class:`~mestereo.DisparityFusion` with every measure on is
-fitted to the ground truth (a differentiable bad-2), once per pyramid option; each fit is also tried with the
-per-pixel weighted median in place of the blend, and the candidate with the lowest bad-2 on held-out
-scenes is written as ``confident.yaml`` (and to ``fit.preset_path``).
+Scenes come from the ``data`` group (procedural scenes, :class:`mestereo.data.ProceduralStereo`, whose options
+such as ``data.dataset.thin_structures`` apply) under a spread of lighting presets, spans, camera responses
+and exposure spacings; the backend of ``cfg.pipeline`` matches every exposure (left and right views) once;
+then a learnable :class:`~mestereo.DisparityFusion` with every measure on is fitted to the ground truth
+(a differentiable bad-2), once per pyramid option; each fit is also tried with the per-pixel weighted median
+in place of the blend, and the candidate with the lowest bad-2 on held-out scenes is written as
+``confident.yaml`` (and to ``fit.preset_path``).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import platform
 import sys
 import time
@@ -18,7 +20,7 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.utils import instantiate
+from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 from safetensors.torch import save_file
 from tqdm import tqdm
@@ -27,6 +29,7 @@ from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import output_dir
 from mestereo.config import config_dir
 from mestereo.data import ProceduralStereo
+from mestereo.errors import UserError
 from mestereo.evaluation.tables import write_csv
 from mestereo.fusion.disparity_fusion import DisparityFusion
 from mestereo.fusion.fit import FusionSample, fit_fusion, fit_learned_fusion, fusion_error, learned_samples
@@ -53,15 +56,35 @@ def scene_settings(cfg: DictConfig, index: int, exposures=None) -> dict:
     }
 
 
+# what the fit sets on every scene; the other options of cfg.data.dataset are the user's
+SCENE_KEYS = ("length", "height", "width", "seed", "lighting", "lighting_stops", "response", "evs")
+
+
+def check_data(cfg: DictConfig) -> None:
+    """A :class:`UserError` unless ``cfg.data.dataset`` renders procedural scenes (exact disparity, any lighting)."""
+    target = cfg.data.get("dataset", {}).get("_target_")
+    found = get_object(target) if target else None
+    if not (isinstance(found, type) and issubclass(found, ProceduralStereo)):
+        raise UserError(f"fit_fusion renders its scenes under chosen lightings and exposures: data="
+                        f"{cfg.data.get('name', '?')} is not procedural (data=procedural or data=procedural_hard)")
+
+
+def scene(cfg: DictConfig, index: int, exposures=None) -> dict:
+    """Scene ``fit.seed + index``: ``cfg.data.dataset`` with the fit's size and seed and the scene's capture
+    settings (:func:`scene_settings`) laid over it; the item of a one-scene data set."""
+    f = cfg.fit
+    dataset = instantiate(cfg.data.dataset, length=1, height=f.height, width=f.width, seed=f.seed + index,
+                          **scene_settings(cfg, index, exposures))
+    return dataset[0]
+
+
 def make_samples(
-    cfg: DictConfig, backend: torch.nn.Module, first: int, count: int, desc: str, exposures=None
+    cfg: DictConfig, pipe: StereoFusionPipeline, first: int, count: int, desc: str, exposures=None
 ) -> list[FusionSample]:
-    """Render ``count`` scenes from seed ``fit.seed + first`` and match every exposure with ``backend``."""
-    pipe = StereoFusionPipeline(backend, DisparityFusion())
+    """Render ``count`` scenes from seed ``fit.seed + first``; ``pipe`` matches every exposure (both views)."""
     samples = []
     for i in tqdm(range(first, first + count), desc=desc, unit="scene"):
-        item = ProceduralStereo(length=1, height=cfg.fit.height, width=cfg.fit.width,
-                                seed=cfg.fit.seed + i, **scene_settings(cfg, i, exposures))[0]
+        item = scene(cfg, i, exposures)
         stack = item["stereo"][None]
         with torch.no_grad():
             left, right = pipe.per_exposure(stack)[0], pipe.per_exposure_right(stack)[0]
@@ -69,28 +92,41 @@ def make_samples(
     return samples
 
 
-def preset_yaml(fusion: DisparityFusion, command: str, scores: dict[str, float]) -> str:
-    """The fitted fusion as a config of the ``fusion`` group."""
-    values = {name: round(getattr(fusion, name)().item(), 4) for name in (*EXPONENTS, "sigma", "tau")}
-    lines = [
-        "# Confidence-aware fusion (left-right consistency, texture SNR, matcher confidence, plus the paper's",
-        "# contrast and well-exposedness), exponents fitted on procedural scenes by:",
-        f"#   {command}",
-        "# bad-2 (holes count as bad) on the held-out procedural scenes: "
-        + ", ".join(f"{k} {v:.4f}" for k, v in scores.items()),
-        "_target_: mestereo.fusion.disparity_fusion.DisparityFusion",
-        *(f"{name}: {values[name]}" for name in EXPONENTS),
-        f"sigma: {values['sigma']}",
-        f"tau: {values['tau']}",
-        f"window: {fusion.window}",
-        f"levels: {'null' if fusion.levels is None else fusion.levels}",
-        f"median_kernel: {fusion.median_kernel}",
-        f"method: {fusion.method}",
-        f"response: {fusion.response}",
-        "learnable: false",
-        "fill: true       # what no exposure matched, filled edge-aware from the left images (false: NaN holes)",
+def preset_text(header: list[str], preset: DictConfig) -> str:
+    """A preset file: the ``header`` lines as comments, then ``preset`` as YAML."""
+    return "".join(f"# {line}\n" for line in header) + OmegaConf.to_yaml(preset)
+
+
+def score_line(scores: dict[str, float]) -> str:
+    """The header line with the held-out scores of every candidate."""
+    return "bad-2 (holes count as bad) on the held-out procedural scenes: " + ", ".join(
+        f"{k} {v:.4f}" for k, v in scores.items())
+
+
+def confident_preset(fusion: DisparityFusion) -> DictConfig:
+    """The fitted fusion as a config of the ``fusion`` group (what ``instantiate`` turns back into it, frozen)."""
+    return OmegaConf.create({
+        "_target_": "mestereo.fusion.disparity_fusion.DisparityFusion",
+        **{name: round(getattr(fusion, name)().item(), 4) for name in (*EXPONENTS, "sigma", "tau")},
+        "window": int(fusion.window),
+        "levels": None if fusion.levels is None else int(fusion.levels),
+        "median_kernel": int(fusion.median_kernel),
+        "method": str(fusion.method),
+        "response": fusion.response,
+        "learnable": False,
+        "fill": True,
+    })
+
+
+def confident_header(command: str, scores: dict[str, float]) -> list[str]:
+    """The comment lines above a :func:`confident_preset`: what it is, the command that fitted it, its scores."""
+    return [
+        "Confidence-aware fusion (left-right consistency, texture SNR, matcher confidence, plus the paper's",
+        "contrast and well-exposedness), exponents fitted on procedural scenes by:",
+        f"  {command}",
+        score_line(scores),
+        "fill: what no exposure matched, filled edge-aware from the left images (false: NaN holes)",
     ]
-    return "\n".join(lines) + "\n"
 
 
 def is_learned(cfg: DictConfig) -> bool:
@@ -98,28 +134,42 @@ def is_learned(cfg: DictConfig) -> bool:
     return str(cfg.fusion.get("_target_", "")).endswith("LearnedFusion")
 
 
-def learned_preset_yaml(cfg: DictConfig, method: str, command: str, scores: dict[str, float], name: str) -> str:
-    """The fitted learned fusion as a config of the ``fusion`` group."""
+def learned_preset(cfg: DictConfig, method: str, name: str) -> DictConfig:
+    """The fitted learned fusion (weights ``name``, blend ``method``, the rest from ``cfg.fusion``) as a config
+    of the ``fusion`` group."""
     f = cfg.fusion
-    return "\n".join([
-        "# The learned fusion (mestereo.fusion.learned.LearnedFusion): a small CNN shared by the exposures,",
-        "# with the confidence measures as its inputs, fitted on procedural scenes by:",
-        f"#   {command}",
-        "# bad-2 (holes count as bad) on the held-out procedural scenes: "
-        + ", ".join(f"{k} {v:.4f}" for k, v in scores.items()),
-        "_target_: mestereo.fusion.learned.LearnedFusion",
-        f"weights: {name}",
-        f"consistency: {str(bool(f.consistency)).lower()}",
-        f"method: {method}",
-        "residual: false",
-        f"channels: [{', '.join(str(int(c)) for c in f.channels)}]",
-        f"window: {int(f.window)}",
-        f"response: {f.response}",
-        f"sigma: {float(f.sigma)}",
-        f"tau: {float(f.tau)}",
-        "fill: true       # what no exposure matched, filled edge-aware from the left images",
-        f"fill_sigma: {float(f.fill_sigma)}",
-    ]) + "\n"
+    return OmegaConf.create({
+        "_target_": "mestereo.fusion.learned.LearnedFusion",
+        "weights": name,
+        "consistency": bool(f.consistency),
+        "method": method,
+        "residual": False,
+        "channels": [int(c) for c in f.channels],
+        "window": int(f.window),
+        "response": f.response,
+        "sigma": float(f.sigma),
+        "tau": float(f.tau),
+        "fill": True,
+        "fill_sigma": float(f.fill_sigma),
+    })
+
+
+def learned_header(command: str, scores: dict[str, float]) -> list[str]:
+    """The comment lines above a :func:`learned_preset`."""
+    return [
+        "The learned fusion (mestereo.fusion.learned.LearnedFusion): a small CNN shared by the exposures,",
+        "with the confidence measures as its inputs, fitted on procedural scenes by:",
+        f"  {command}",
+        score_line(scores),
+        "fill: what no exposure matched, filled edge-aware from the left images",
+    ]
+
+
+def write_preset(text: str, out: Path, name: str, preset_path: str | None) -> None:
+    """``text`` as ``out/name``, and at ``preset_path`` too when set."""
+    (out / name).write_text(text)
+    if preset_path:
+        Path(preset_path).write_text(text)
 
 
 def run_learned(cfg: DictConfig) -> torch.nn.Module:
@@ -127,9 +177,9 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
     torch.manual_seed(cfg.seed)
     lc = cfg.learned
     start = time.perf_counter()
-    backend = instantiate(cfg.backend)
-    train = make_samples(cfg, backend, 0, lc.scenes, "matching training scenes", lc.exposures)
-    held_out = make_samples(cfg, backend, lc.scenes, lc.validation, "matching validation scenes", lc.exposures)
+    pipe = instantiate(cfg.pipeline)
+    train = make_samples(cfg, pipe, 0, lc.scenes, "matching training scenes", lc.exposures)
+    held_out = make_samples(cfg, pipe, lc.scenes, lc.validation, "matching validation scenes", lc.exposures)
     out = output_dir()
     base = {**OmegaConf.to_container(cfg.fusion, resolve=True), "weights": None, "fill": False}
     base.pop("_target_", None)
@@ -176,7 +226,10 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
         "objective": objective,
         "backend": OmegaConf.to_container(cfg.backend, resolve=True),
         "data": {
-            "generator": "mestereo.data.ProceduralStereo",
+            "generator": str(cfg.data.dataset._target_),
+            "options": {k: str(v) if isinstance(v, float) and not math.isfinite(v) else v  # JSON has no inf
+                        for k, v in OmegaConf.to_container(cfg.data.dataset, resolve=True).items()
+                        if k not in ("_target_", *SCENE_KEYS)},
             "train_scenes": int(lc.scenes),
             "validation_scenes": int(lc.validation),
             "seeds": [int(cfg.fit.seed), int(cfg.fit.seed + lc.scenes + lc.validation - 1)],
@@ -197,15 +250,12 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
         "machine": f"{platform.machine()}, {torch.get_num_threads()} torch thread(s), torch {torch.__version__}",
     }
     (out / f"{name}.json").write_text(json.dumps(info, indent=2) + "\n")
-    text = learned_preset_yaml(cfg, method, command.strip(), scores, name)
-    (out / "learned.yaml").write_text(text)
+    text = preset_text(learned_header(command.strip(), scores), learned_preset(cfg, method, name))
     if lc.weights_path:
         target = Path(lc.weights_path)
         target.write_bytes(weights.read_bytes())
         target.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
-    if cfg.fit.preset_path:
-        with open(cfg.fit.preset_path, "w") as f:
-            f.write(text)
+    write_preset(text, out, "learned.yaml", cfg.fit.preset_path)
     print(text)
     print(f"mestereo fit_fusion: chose {best_label} (held-out bad-{cfg.fit.threshold:g} {best_score:.4f}); "
           f"wrote {weights}")
@@ -215,12 +265,13 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
 
 
 def run(cfg: DictConfig) -> torch.nn.Module:
+    check_data(cfg)
     if is_learned(cfg):
         return run_learned(cfg)
     torch.manual_seed(cfg.seed)
-    backend = instantiate(cfg.backend)
-    train = make_samples(cfg, backend, 0, cfg.fit.scenes, "matching training scenes")
-    held_out = make_samples(cfg, backend, cfg.fit.scenes, cfg.fit.validation, "matching validation scenes")
+    pipe = instantiate(cfg.pipeline)
+    train = make_samples(cfg, pipe, 0, cfg.fit.scenes, "matching training scenes")
+    held_out = make_samples(cfg, pipe, cfg.fit.scenes, cfg.fit.validation, "matching validation scenes")
     out = output_dir()
     best, best_score, scores, curve = None, float("inf"), {}, []
     for levels in cfg.fit.levels:
@@ -249,11 +300,8 @@ def run(cfg: DictConfig) -> torch.nn.Module:
     write_csv(out / "fit_curve.csv", curve, ["levels", "step", "soft_bad"])
     # the command that reproduces the preset (where Hydra put its output is not part of it)
     command = "mestereo fit_fusion " + " ".join(a for a in sys.argv[1:] if not a.startswith("hydra."))
-    text = preset_yaml(best, command.strip(), scores)
-    (out / "confident.yaml").write_text(text)
-    if cfg.fit.preset_path:
-        with open(cfg.fit.preset_path, "w") as f:
-            f.write(text)
+    text = preset_text(confident_header(command.strip(), scores), confident_preset(best))
+    write_preset(text, out, "confident.yaml", cfg.fit.preset_path)
     print(text)
     print(f"mestereo fit_fusion: wrote {out / 'confident.yaml'}")
     return best
