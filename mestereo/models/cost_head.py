@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from mestereo._checks import check_float, check_integer, check_shape, check_tensor
+from mestereo.models.cost_volume import CostVolume
 from mestereo.models.mbconv import ConvBNAct
 
 
@@ -56,13 +57,15 @@ READOUTS = {"soft": soft_argmax, "mode": mode_soft_argmax}
 
 
 class CostVolumeHead(nn.Module):
-    """Correlation volume ``(B, D, H, W)`` -> disparity ``(B, 1, H, W)`` in candidate steps.
+    """:class:`~mestereo.models.cost_volume.CostVolume` ``(B, D, H, W)`` -> disparity ``(B, 1, H, W)`` in input pixels.
 
     A few 3x3 convolutions aggregate the matching scores over each pixel's neighbourhood (a single
     pixel's scores are ambiguous in flat or repetitive texture) and are added to the raw scores;
     :func:`soft_argmax` (``readout="soft"``) or :func:`mode_soft_argmax` (``"mode"``) over the ``D``
-    candidates gives the disparity. Multiply by the volume's
-    reduction for input pixels (:class:`~mestereo.Du2CNN` does, and refines it in the decoder).
+    candidates gives the disparity in candidate steps, which the volume's ``spacing`` turns into input
+    pixels (on the volume's grid, ``H x W``; :class:`~mestereo.Du2CNN` refines it in the decoder).
+    :meth:`logits` and :meth:`read` are the two halves on bare scores, in candidate steps, for a
+    caller that changes the scores in between (:class:`~mestereo.models.matching_head.MatchingHead`).
 
     Args:
         candidates: ``D``, the number of candidate disparities of the volume.
@@ -72,7 +75,8 @@ class CostVolumeHead(nn.Module):
         radius: half-width of the ``"mode"`` window.
 
     Example:
-        >>> CostVolumeHead(12)(torch.rand(2, 12, 6, 10)).shape
+        >>> volume = CostVolume(torch.rand(2, 12, 6, 10), spacing=4.0, level=1)
+        >>> CostVolumeHead(12)(volume).shape
         torch.Size([2, 1, 6, 10])
     """
 
@@ -96,8 +100,10 @@ class CostVolumeHead(nn.Module):
         nn.init.zeros_(self.scores.bias)
         self.candidates = int(candidates)
 
-    def forward(self, cost: torch.Tensor) -> torch.Tensor:
-        return self.read(self.logits(cost))
+    def forward(self, volume: CostVolume) -> torch.Tensor:
+        if not isinstance(volume, CostVolume):
+            raise TypeError(f"volume must be a CostVolume (scores with their spacing), got {type(volume).__name__}")
+        return self.read(self.logits(volume.values)) * volume.spacing
 
     def logits(self, cost: torch.Tensor) -> torch.Tensor:
         """The aggregated scores ``(B, D, H, W)``: the raw costs plus what the convolutions add."""

@@ -63,10 +63,12 @@ class Du2CNN(nn.Module):
             that matches through a correlation (``encoder.correlation_levels``) computes; the
             decoder's ``init_disparity`` is then a fraction of this number.
         cost_head: ``{"level": i, "channels": c, "layers": k}``, optional: a coarse disparity from the
-            encoder's correlation at feature level ``i`` (:class:`~mestereo.models.cost_head.CostVolumeHead`,
-            a soft arg-max over the candidates) that the decoder refines instead of predicting the
-            disparity from nothing. Needs ``i`` in ``encoder["correlation_levels"]``; the decoder's
-            head then starts at zero, and ``disparity_scale=1`` keeps its softplus near the identity.
+            encoder's cost volume at feature level ``i`` (the
+            :class:`~mestereo.models.cost_volume.CostVolume` of :meth:`~mestereo.DualEncoder.encode`, read
+            in input pixels by :class:`~mestereo.models.cost_head.CostVolumeHead`, a soft arg-max over the
+            candidates) that the decoder refines instead of predicting the disparity from nothing. Needs
+            ``i`` in ``encoder["correlation_levels"]``; the decoder's head then starts at zero, and
+            ``disparity_scale=1`` keeps its softplus near the identity.
         matching: keyword arguments of :class:`~mestereo.models.matching_head.MatchingHead`, optional:
             the disparity comes from a siamese correlation volume at 1/4 with a mode read-out,
             refinements on local cost lookups and convex upsampling (sharp edges, thin structures),
@@ -173,13 +175,11 @@ class Du2CNN(nn.Module):
         # Channels-last runs the convolutions and resizes without layout conversions (much faster on CPU).
         views = views.contiguous(memory_format=torch.channels_last)
         left, right = self.encoder_inputs(views).chunk(2)
-        features = self.encoder(left, right)
+        features, volumes = self.encoder.encode(left, right)
         scale = w if self.disparity_scale is None else self.disparity_scale
         coarse = None
         if self.cost_head is not None:
-            # the correlation is the last channels of its level's features; candidates are 2**(level+1) px apart
-            cost = features[self.cost_level][:, -self.cost_head.candidates:]
-            coarse = self.cost_head(cost) * (2 ** (self.cost_level + 1) / scale)
+            coarse = self.cost_head(volumes[self.cost_level]) / scale  # input pixels -> the decoder's units
         relative = self.decoder(features, coarse)
         return [(crop_to(relative, h, w) * scale).contiguous()]
 

@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from mestereo.models.correlation import Correlation1D
+from mestereo.models.cost_volume import CostVolume
 from mestereo.models.mbconv import ConvBNAct, FusedMBConv, MBConv
 
 # EfficientNet-B0 (Tan & Le 2019, table 1): stages 2-8 as (width, depth, kernel, stride, expansion).
@@ -107,6 +108,8 @@ class DualEncoder(nn.Module):
     cost volume (:class:`~mestereo.models.correlation.Correlation1D`, candidates covering
     ``max_disparity`` pixels of the input) concatenated to the product: matching that a small
     network cannot learn from a few minutes of CPU training (an extension beyond the paper).
+    :meth:`encode` also hands those volumes over on their own, each a
+    :class:`~mestereo.models.cost_volume.CostVolume` that knows its candidates' spacing.
 
     Args:
         in_channels: channels of each view's input.
@@ -126,6 +129,10 @@ class DualEncoder(nn.Module):
         [48, 24, 12, 6, 3]
         >>> DualEncoder(in_channels=1, correlation_levels=[1], max_disparity=64).out_channels
         (16, 40, 40, 112, 320)
+        >>> _, volumes = DualEncoder(in_channels=1, correlation_levels=[1], max_disparity=64).encode(
+        ...     torch.rand(2, 1, 64, 96), torch.rand(2, 1, 64, 96))
+        >>> volumes[1].values.shape, volumes[1].spacing
+        (torch.Size([2, 16, 16, 24]), 4.0)
     """
 
     def __init__(self, in_channels: int = 1, shared_weights: bool = False, correlation_levels: Sequence[int] = (),
@@ -158,6 +165,12 @@ class DualEncoder(nn.Module):
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> list[torch.Tensor]:
         return self.fuse(self.views(left, right))
 
+    def encode(self, left: torch.Tensor, right: torch.Tensor) -> tuple[list[torch.Tensor], dict[int, CostVolume]]:
+        """The fused features (as :meth:`forward`) and the cost volume of each correlation level, computed once."""
+        pairs = self.views(left, right)
+        volumes = self.volumes(pairs)
+        return self.fuse(pairs, volumes), volumes
+
     def views(self, left: torch.Tensor, right: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Each view's features at every resolution: ``[(left, right), ...]``, shallowest first."""
         if self.shared_weights:
@@ -165,12 +178,24 @@ class DualEncoder(nn.Module):
             return [f.chunk(2) for f in self.left(torch.cat([left, right]))]
         return list(zip(self.left(left), self.right(right)))
 
-    def fuse(self, pairs: list[tuple[torch.Tensor, torch.Tensor]]) -> list[torch.Tensor]:
-        """The product (and correlation, where configured) of each resolution's pair of features."""
+    def volumes(self, pairs: list[tuple[torch.Tensor, torch.Tensor]]) -> dict[int, CostVolume]:
+        """The correlation of each configured level's pair of features, by level; level ``i`` is at
+        ``1 / 2**(i+1)`` of the input, so its candidates are ``2**(i+1)`` input pixels apart."""
+        volumes = {}
+        for key, correlation in self.correlations.items():
+            level = int(key)
+            volumes[level] = CostVolume(correlation(*pairs[level]), spacing=float(2 ** (level + 1)), level=level)
+        return volumes
+
+    def fuse(self, pairs: list[tuple[torch.Tensor, torch.Tensor]],
+             volumes: dict[int, CostVolume] | None = None) -> list[torch.Tensor]:
+        """The product of each resolution's pair of features, its level's cost volume (``volumes``, computed
+        from ``pairs`` when not given) concatenated after it where a correlation is configured."""
+        volumes = self.volumes(pairs) if volumes is None else volumes
         fused = []
         for i, (f_l, f_r) in enumerate(pairs):
             product = f_l * f_r
             if str(i) in self.correlations:
-                product = torch.cat([product, self.correlations[str(i)](f_l, f_r)], dim=1)
+                product = torch.cat([product, volumes[i].values], dim=1)
             fused.append(product)
         return fused

@@ -7,6 +7,7 @@ import torch.nn.functional as F
 from mestereo.models import Decoder, Du2CNN
 from mestereo.models.correlation import correlation_1d
 from mestereo.models.cost_head import CostVolumeHead, soft_argmax
+from mestereo.models.cost_volume import CostVolume
 
 
 def test_soft_argmax_by_hand():
@@ -27,20 +28,24 @@ def test_head_starts_from_the_raw_correlation_and_finds_a_clean_shift():
     cost = correlation_1d(left, right, 8) * 32 * 40  # unit vectors: a sharp, well-separated peak
     head = CostVolumeHead(8).eval()
     with torch.no_grad():
-        torch.testing.assert_close(head(cost), soft_argmax(cost))
-        assert torch.allclose(head(cost)[..., 8:], torch.tensor(3.0), atol=1e-3)
+        # candidates 4 input pixels apart: the 3-step shift is 12 px
+        out = head(CostVolume(cost, spacing=4.0, level=1))
+        torch.testing.assert_close(out, soft_argmax(cost) * 4)
+        assert torch.allclose(out[..., 8:], torch.tensor(12.0), atol=4e-3)
 
 
 def test_head_gradcheck_float64():
     head = CostVolumeHead(6, channels=4, layers=1).double().eval()
     torch.nn.init.normal_(head.scores.weight, std=0.1)  # away from the zero initialisation
     cost = torch.randn(1, 6, 4, 5, dtype=torch.float64, requires_grad=True)
-    assert torch.autograd.gradcheck(head, (cost,))
+    assert torch.autograd.gradcheck(lambda c: head(CostVolume(c, spacing=2.0, level=0)), (cost,))
 
 
 def test_head_bad_input():
     with pytest.raises(ValueError, match=r"cost must have shape \(B, 6, H, W\)"):
-        CostVolumeHead(6)(torch.rand(1, 5, 4, 4))
+        CostVolumeHead(6)(CostVolume(torch.rand(1, 5, 4, 4), spacing=4.0, level=1))
+    with pytest.raises(TypeError, match="volume must be a CostVolume"):
+        CostVolumeHead(6)(torch.rand(1, 6, 4, 4))  # bare scores: their spacing unknown
     with pytest.raises(ValueError, match="candidates >= 1"):
         CostVolumeHead(0)
 
@@ -67,8 +72,9 @@ def test_du2cnn_refines_the_cost_volumes_disparity(make_du2cnn, disparity_scale)
         out = net(pair)
         padded = F.pad(pair.flatten(0, 1), (0, 96 - 70, 0, 64 - 37), mode="replicate").unflatten(0, (1, 2))
         left, right = net.encoder_inputs(padded.transpose(0, 1).flatten(0, 1)).chunk(2)
-        features = net.encoder(left, right)
-        coarse_px = net.cost_head(features[1][:, -net.cost_head.candidates:]) * 4  # 1/4 resolution: 4 px a step
+        quarter_l, quarter_r = net.encoder.left(left)[1], net.encoder.right(right)[1]
+        cost = correlation_1d(quarter_l, quarter_r, 4)  # 16 px at 1/4: 4 candidates, 4 px a step
+        coarse_px = net.cost_head.read(net.cost_head.logits(cost)) * 4
         units = F.interpolate(coarse_px / disparity_scale, size=(64, 96), mode="bilinear", align_corners=False)
         expected = F.softplus(units)[..., :37, :70] * disparity_scale
     torch.testing.assert_close(out, expected)

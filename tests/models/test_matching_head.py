@@ -5,6 +5,7 @@ import torch
 
 from mestereo.models import Du2CNN
 from mestereo.models.cost_head import CostVolumeHead, mode_soft_argmax, soft_argmax
+from mestereo.models.cost_volume import CostVolume
 from mestereo.models.guidance import drop_hints, hint_peaks, pool_hints
 from mestereo.models.matching_head import MatchingHead
 
@@ -41,7 +42,8 @@ def test_mode_read_out_gradcheck_float64_and_head_option():
     logits = torch.randn(1, 6, 2, 3, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda x: mode_soft_argmax(x, 2), (logits,))
     head = CostVolumeHead(6, readout="mode", radius=2)
-    torch.testing.assert_close(head(logits.detach().float()), mode_soft_argmax(logits.detach().float(), 2))
+    volume = CostVolume(logits.detach().float(), spacing=1.0, level=1)
+    torch.testing.assert_close(head(volume), mode_soft_argmax(logits.detach().float(), 2))
     with pytest.raises(ValueError, match="readout must be one of"):
         CostVolumeHead(6, readout="median")
 
