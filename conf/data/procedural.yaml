@@ -1,15 +1,20 @@
 # Procedural scenes with exact disparity (textured, slanted, occluding layers; HDR radiance spread
-# over `stops` stops), exposed at `evs`: the CPU training set.
+# over `stops` stops), exposed as dataset.exposure says (conf/data/exposure/bracket.yaml): the CPU training set.
+defaults:
+  - exposure@dataset.exposure: bracket
+  - _self_
+
 name: procedural
 dataset:
   _target_: mestereo.data.procedural.ProceduralStereo
   length: 2000
   height: 128
   width: 160
-  evs: [-2.0, 0.0, 2.0]
   seed: ${seed}
-  response: srgb
-  stops: 8.0
+  exposure:
+    stops: 4.0            # the span of an extra lighting preset (exposure.lighting), when one is set
+    keep_original: false  # no original pair: the radiance is exposed
+  stops: 8.0              # the span of the layers' radiance gains
   layers: [2, 5]
   min_disparity: null     # pixels; null: 0.02 of the width
   max_disparity: null     # pixels; null: 0.15 of the width
@@ -19,4 +24,3 @@ dataset:
   textureless: 0.0        # share of the layers with a flat albedo
   repetitive: 0.0         # share of the layers with stripes or a grid
   margin: 0.0             # px the right camera sees left of its image (.inf: all); left-border pixels keep their match
-  lighting: null

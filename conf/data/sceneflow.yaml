@@ -1,5 +1,10 @@
 # SceneFlow FlyingThings3D: root/frames_{clean,final}pass/{TRAIN,TEST}/{A,B,C}/NNNN/{left,right}/*.png
-# and root/disparity/...; exposures simulated around each frame.
+# and root/disparity/...; exposures simulated around each frame (data.dataset.exposure,
+# conf/data/exposure/bracket.yaml).
+defaults:
+  - exposure@dataset.exposure: bracket
+  - _self_
+
 name: sceneflow
 root: ???
 dataset:
@@ -7,10 +12,4 @@ dataset:
   root: ${data.root}
   pass_: clean
   split: test
-  evs: [-2.0, 0.0, 2.0]
-  lighting: null
-  stops: 6.0
-  response: srgb
-  keep_original: true
-  condition: null
   seed: ${seed}

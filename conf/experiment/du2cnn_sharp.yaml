@@ -18,7 +18,8 @@ data:
     length: 200000
     height: 160
     width: 320
-    evs: [-1.0, 0.0, 1.0]
+    exposure:
+      evs: [-1.0, 0.0, 1.0]
     min_disparity: 1.0
     max_disparity: 90.0
     background_slant: 0.5

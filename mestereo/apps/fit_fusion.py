@@ -50,14 +50,26 @@ def scene_settings(cfg: DictConfig, index: int, exposures=None) -> dict:
     stops = f.lighting_stops[0] + (f.lighting_stops[1] - f.lighting_stops[0]) * ((index * 7) % 11) / 10
     return {
         "lighting": f.lightings[index % len(f.lightings)],
-        "lighting_stops": float(stops),
+        "stops": float(stops),
         "response": f.responses[(index // 3) % len(f.responses)],
         "evs": evs,
     }
 
 
-# what the fit sets on every scene; the other options of cfg.data.dataset are the user's
-SCENE_KEYS = ("length", "height", "width", "seed", "lighting", "lighting_stops", "response", "evs")
+# what the fit sets on every scene (and the capture in dataset.exposure); the other options are the user's
+SCENE_KEYS = ("length", "height", "width", "seed")
+
+
+def data_options(cfg: DictConfig) -> dict:
+    """The options of ``cfg.data.dataset`` the fit leaves to the user (for the weights' JSON; JSON has no inf)."""
+    options = OmegaConf.to_container(cfg.data.dataset, resolve=True)
+    for key in ("_target_", *SCENE_KEYS):
+        options.pop(key, None)
+    exposure = options.pop("exposure", None) or {}
+    sensor = {k: v for k, v in exposure.items() if k not in ("condition", "keep_original", *scene_settings(cfg, 0))}
+    if sensor:
+        options["exposure"] = sensor
+    return {k: str(v) if isinstance(v, float) and not math.isfinite(v) else v for k, v in options.items()}
 
 
 def check_data(cfg: DictConfig) -> None:
@@ -74,7 +86,7 @@ def scene(cfg: DictConfig, index: int, exposures=None) -> dict:
     settings (:func:`scene_settings`) laid over it; the item of a one-scene data set."""
     f = cfg.fit
     dataset = instantiate(cfg.data.dataset, length=1, height=f.height, width=f.width, seed=f.seed + index,
-                          **scene_settings(cfg, index, exposures))
+                          exposure=scene_settings(cfg, index, exposures))
     return dataset[0]
 
 
@@ -227,9 +239,7 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
         "backend": OmegaConf.to_container(cfg.backend, resolve=True),
         "data": {
             "generator": str(cfg.data.dataset._target_),
-            "options": {k: str(v) if isinstance(v, float) and not math.isfinite(v) else v  # JSON has no inf
-                        for k, v in OmegaConf.to_container(cfg.data.dataset, resolve=True).items()
-                        if k not in ("_target_", *SCENE_KEYS)},
+            "options": data_options(cfg),
             "train_scenes": int(lc.scenes),
             "validation_scenes": int(lc.validation),
             "seeds": [int(cfg.fit.seed), int(cfg.fit.seed + lc.scenes + lc.validation - 1)],

@@ -18,7 +18,7 @@ from mestereo.data.calib import read_calib, scale_calib
 from mestereo.data.errors import DataFileError, MissingDataError, problem, require_file
 from mestereo.data.images import check_same_size, read_disparity_png, read_image
 from mestereo.data.pfm import read_disparity_pfm
-from mestereo.data.stack import ExposureSettings
+from mestereo.data.stack import BRACKET, ExposureSettings, exposure_settings
 
 
 def scene_folders(root: str | Path, marker: str, description: str) -> list[Path]:
@@ -43,12 +43,11 @@ class Middlebury2014(Dataset):
 
     Args:
         root: the folder of scenes, or one scene.
-        evs: exposure values of the simulated bracket (:class:`~mestereo.data.stack.ExposureSettings`);
-            ``None`` gives the original pair alone.
+        exposure: the bracket simulated around the pair (:class:`~mestereo.data.stack.ExposureSettings`, or a
+            mapping of its fields laid over :data:`~mestereo.data.stack.BRACKET`: EV -2, 0, +2 with the original
+            pair kept as EV 0); ``{"evs": None}`` gives the original pair alone.
         right_image: ``"im1"``, ``"im1E"`` (right view under a different exposure) or ``"im1L"``
             (different lighting).
-        lighting, stops, response, keep_original, condition, sensor: the exposure simulation (see
-            :class:`~mestereo.data.stack.ExposureSettings`); by default the original pair stays as EV 0.
         seed: noise seed; item ``i`` uses ``seed + i``.
         downsample: integer factor to shrink everything by (2 = half, 4 = quarter size): images by
             area averaging, disparity by taking the centre pixel of each block (no blending across
@@ -67,15 +66,9 @@ class Middlebury2014(Dataset):
     def __init__(
         self,
         root: str | Path,
-        evs: Sequence[float] | None = (-2.0, 0.0, 2.0),
+        exposure: ExposureSettings | Mapping | None = None,
         *,
         right_image: str = "im1",
-        lighting: str | None = None,
-        stops: float = 6.0,
-        response: str = "srgb",
-        keep_original: bool = True,
-        condition: str | None = None,
-        sensor: Mapping | None = None,
         seed: int = 0,
         downsample: int = 1,
         require_disparity: bool = True,
@@ -85,7 +78,7 @@ class Middlebury2014(Dataset):
             raise ValueError(f"right_image must be one of {self.RIGHT_IMAGES}, got {right_image!r}")
         if int(downsample) != downsample or downsample < 1:
             raise ValueError(f"downsample must be a positive integer, got {downsample}")
-        self.settings = ExposureSettings.create(evs, lighting, stops, response, keep_original, condition, sensor)
+        self.settings = exposure_settings(exposure, BRACKET)
         self.right_image = right_image
         self.seed = int(seed)
         self.downsample = int(downsample)

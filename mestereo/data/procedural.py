@@ -40,7 +40,7 @@ import torch.nn.functional as F
 from skimage import data
 from torch.utils.data import Dataset
 
-from mestereo.data.stack import ExposureSettings
+from mestereo.data.stack import ExposureSettings, exposure_settings
 
 TEXTURE_SIZE = 256
 PHOTO_TEXTURES = ("astronaut", "coffee", "chelsea", "rocket", "immunohistochemistry", "colorwheel")
@@ -456,10 +456,15 @@ def _render_layers(scene: _Layers, height: int, width: int, *, margin: float = 0
     }
 
 
+PROCEDURAL_EXPOSURE = ExposureSettings(evs=(-2.0, 0.0, 2.0), lighting=None, stops=4.0, response="srgb",
+                                       keep_original=False)
+"""The procedural scenes' default capture: EV -2, 0 and +2, no extra lighting (4 stops when one is set)."""
+
+
 class ProceduralStereo(Dataset):
     """A data set of procedural scenes (:func:`render_scene`) with simulated exposure brackets.
 
-    Item ``i`` is scene ``seed + i``, exposed at ``evs`` with the sensor model of
+    Item ``i`` is scene ``seed + i``, its radiance exposed as ``exposure`` says with the sensor model of
     :func:`mestereo.data.simulate_stereo_exposures` (noise seeded by ``seed + i`` too):
     ``{"stereo": (N, 2, 3, H, W), "disparity": (1, H, W), "calib": dict, "name": str}``. The
     calibration is nominal: focal length = width in pixels, baseline 1 (scene units), doffs 0.
@@ -467,17 +472,15 @@ class ProceduralStereo(Dataset):
     Args:
         length: number of items.
         height, width: image size.
-        evs: exposure values, darkest first (``None``: EV 0 alone).
+        exposure: the capture (:class:`~mestereo.data.stack.ExposureSettings`, or a mapping of its fields laid
+            over :data:`PROCEDURAL_EXPOSURE`): ``evs`` (``None``: EV 0 alone), an extra illumination preset
+            ``lighting`` (:mod:`mestereo.data.lighting`) and its span ``stops``, the camera ``response``, a named
+            ``condition``, the sensor model (``keep_original`` does not apply: there is no original pair).
         seed: first scene's seed.
-        response: camera response (``"srgb"``, ``"gamma"``, ``"filmic"``).
-        stops: span of the layers' radiance gains.
+        stops: span of the layers' radiance gains (the scene's own dynamic range, before any lighting).
         layers, min_disparity, max_disparity, background_slant: scene options of :func:`render_scene`.
         thin_structures, thin_kinds, textureless, repetitive, margin: the harder scene content and the
             wider right view of :func:`render_scene` (all off by default).
-        lighting: an extra illumination preset over the scene (:mod:`mestereo.data.lighting`), or ``None``.
-        lighting_stops: span of that preset.
-        sensor: sensor-model options (``gamma``, ``noise``, ``full_well``, ``read_noise``, ``quantize``,
-            ``same_noise``).
         transform: optional callable applied to each item dict.
 
     Example:
@@ -491,10 +494,9 @@ class ProceduralStereo(Dataset):
         length: int = 1000,
         height: int = 128,
         width: int = 160,
-        evs: Sequence[float] | None = (-2.0, 0.0, 2.0),
+        exposure: ExposureSettings | Mapping | None = None,
         seed: int = 0,
         *,
-        response: str = "srgb",
         stops: float = 8.0,
         layers: tuple[int, int] = (2, 5),
         min_disparity: float | None = None,
@@ -505,9 +507,6 @@ class ProceduralStereo(Dataset):
         textureless: float = 0.0,
         repetitive: float = 0.0,
         margin: float = 0.0,
-        lighting: str | None = None,
-        lighting_stops: float = 4.0,
-        sensor: Mapping | None = None,
         transform: Callable[[dict], dict] | None = None,
     ) -> None:
         if int(length) != length or length < 1:
@@ -521,7 +520,7 @@ class ProceduralStereo(Dataset):
                               "thin_structures": float(thin_structures), "thin_kinds": tuple(thin_kinds),
                               "textureless": float(textureless), "repetitive": float(repetitive),
                               "margin": float(margin)}
-        self.settings = ExposureSettings.create(evs, lighting, lighting_stops, response, False, sensor=sensor)
+        self.settings = exposure_settings(exposure, PROCEDURAL_EXPOSURE)
         self.transform = transform
 
     def __len__(self) -> int:

@@ -14,7 +14,7 @@ The shipped disparities agree: all known values lie within [vmin, vmax] / 4.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 
 import numpy as np
 import torch
@@ -22,7 +22,7 @@ from skimage import data
 from torch.utils.data import Dataset
 
 from mestereo.data.calib import scale_calib
-from mestereo.data.stack import ExposureSettings
+from mestereo.data.stack import ExposureSettings, exposure_settings
 from mestereo.hdr.times import times_from_evs
 
 MOTORCYCLE_FULL_CALIB = {
@@ -59,33 +59,20 @@ def motorcycle_pair() -> tuple[torch.Tensor, torch.Tensor]:
     return pair.contiguous(), disparity[None]
 
 
-def sample_motorcycle(
-    evs: Sequence[float] | None = (-2.0, 0.0, 2.0),
-    lighting: str | None = "ramp",
-    stops: float = 6.0,
-    response: str = "srgb",
-    seed: int = 0,
-    *,
-    condition: str | None = None,
-    keep_original: bool = True,
-    sensor: Mapping | None = None,
-) -> dict:
+MOTORCYCLE_EXPOSURE = ExposureSettings(evs=(-2.0, 0.0, 2.0), lighting="ramp", stops=6.0, response="srgb")
+"""The sample's default capture: a 6-stop ramp of light, exposed at EV -2, 0 and +2 (the demo's scene)."""
+
+
+def sample_motorcycle(exposure: ExposureSettings | Mapping | None = None, seed: int = 0) -> dict:
     """The Motorcycle sample as a multi-exposure stereo item.
 
     Args:
-        evs: exposure values, darkest first; ``None`` gives the original pair alone (N = 1).
-        lighting: illumination preset (:mod:`mestereo.data.lighting`) laid on the scene so that it
-            spans ``stops`` more stops than the original and every single exposure loses detail
-            somewhere (the default, ``"ramp"``, is the demo's scene); ``None`` keeps the original
-            unchanged as the EV 0 exposure.
-        stops: span of the lighting preset.
-        response: camera response of the simulated exposures (``"srgb"``, ``"gamma"``, ``"filmic"``).
+        exposure: the simulated capture (:class:`~mestereo.data.stack.ExposureSettings`, or a mapping of its
+            fields laid over :data:`MOTORCYCLE_EXPOSURE`): ``evs`` (``None``: the original pair alone, N = 1),
+            ``lighting`` (``None`` keeps the original unchanged as the EV 0 exposure), ``stops``, ``response``,
+            ``condition`` (a name of :data:`mestereo.data.conditions.CONDITIONS`, replacing those four),
+            ``keep_original`` and the sensor model.
         seed: seed of the sensor-noise draw.
-        condition: a name from :data:`mestereo.data.conditions.CONDITIONS`; replaces ``evs``,
-            ``lighting``, ``stops`` and ``response``.
-        keep_original: without lighting, the EV 0 slot is the original pair itself.
-        sensor: sensor-model options (``gamma``, ``noise``, ``full_well``, ``read_noise``,
-            ``quantize``, ``same_noise``).
 
     Returns:
         ``{"stereo": (N, 2, 3, 500, 741), "disparity": (1, 500, 741), "calib": dict, "name": "Motorcycle",
@@ -95,9 +82,10 @@ def sample_motorcycle(
         >>> item = sample_motorcycle()
         >>> item["stereo"].shape, item["disparity"].shape, item["name"]
         (torch.Size([3, 2, 3, 500, 741]), torch.Size([1, 500, 741]), 'Motorcycle')
+        >>> sample_motorcycle({"condition": "window8_filmic_n5"})["evs"]
+        [-3.0, -1.5, 0.0, 1.5, 3.0]
     """
-    settings = ExposureSettings.create(evs, lighting, stops, response, keep_original, condition, sensor)
-    return _motorcycle_item(settings, seed)
+    return _motorcycle_item(exposure_settings(exposure, MOTORCYCLE_EXPOSURE), seed)
 
 
 def _motorcycle_item(settings: ExposureSettings, seed: int) -> dict:
@@ -118,25 +106,19 @@ class MotorcycleSample(Dataset):
     The item is built on first access and kept.
 
     Example:
-        >>> ds = MotorcycleSample(evs=None)
+        >>> ds = MotorcycleSample(exposure={"evs": None})
         >>> len(ds), ds[0]["stereo"].shape
         (1, torch.Size([1, 2, 3, 500, 741]))
     """
 
     def __init__(
         self,
-        evs: Sequence[float] | None = (-2.0, 0.0, 2.0),
-        lighting: str | None = "ramp",
-        stops: float = 6.0,
-        response: str = "srgb",
+        exposure: ExposureSettings | Mapping | None = None,
         seed: int = 0,
         *,
-        condition: str | None = None,
-        keep_original: bool = True,
-        sensor: Mapping | None = None,
         transform: Callable[[dict], dict] | None = None,
     ) -> None:
-        self.settings = ExposureSettings.create(evs, lighting, stops, response, keep_original, condition, sensor)
+        self.settings = exposure_settings(exposure, MOTORCYCLE_EXPOSURE)
         self.seed = int(seed)
         self.transform = transform
         self._item: dict | None = None

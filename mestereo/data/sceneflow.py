@@ -11,7 +11,7 @@ from torch.utils.data import Dataset
 from mestereo.data.errors import MissingDataError, problem
 from mestereo.data.images import check_same_size, read_image
 from mestereo.data.pfm import read_disparity_pfm
-from mestereo.data.stack import ExposureSettings
+from mestereo.data.stack import BRACKET, ExposureSettings, exposure_settings
 
 FOCAL = 1050.0
 """Focal length in pixels of the 35 mm virtual camera used by FlyingThings3D."""
@@ -40,7 +40,8 @@ class SceneFlow(Dataset):
         root: the FlyingThings3D folder (holding ``frames_cleanpass`` or ``frames_finalpass`` and ``disparity``).
         pass_: ``"clean"`` or ``"final"`` (motion blur, defocus, lighting effects).
         split: ``"train"`` or ``"test"``.
-        evs, lighting, stops, response, keep_original, condition, sensor: the exposure simulation.
+        exposure: the bracket simulated around each frame (:class:`~mestereo.data.stack.ExposureSettings`, or
+            a mapping of its fields laid over :data:`~mestereo.data.stack.BRACKET`).
         subsets: which of the ``A``, ``B``, ``C`` subsets to index.
         seed: noise seed; item ``i`` uses ``seed + i``.
         transform: optional callable applied to each item dict.
@@ -56,14 +57,8 @@ class SceneFlow(Dataset):
         root: str | Path,
         pass_: str = "clean",
         split: str = "train",
-        evs: Sequence[float] | None = (-2.0, 0.0, 2.0),
+        exposure: ExposureSettings | Mapping | None = None,
         *,
-        lighting: str | None = None,
-        stops: float = 6.0,
-        response: str = "srgb",
-        keep_original: bool = True,
-        condition: str | None = None,
-        sensor: Mapping | None = None,
         subsets: Sequence[str] = ("A", "B", "C"),
         seed: int = 0,
         transform: Callable[[dict], dict] | None = None,
@@ -72,7 +67,7 @@ class SceneFlow(Dataset):
             raise ValueError(f"pass_ must be 'clean' or 'final', got {pass_!r}")
         if split not in ("train", "test"):
             raise ValueError(f"split must be 'train' or 'test', got {split!r}")
-        self.settings = ExposureSettings.create(evs, lighting, stops, response, keep_original, condition, sensor)
+        self.settings = exposure_settings(exposure, BRACKET)
         self.root = Path(root)
         self.seed = int(seed)
         self.transform = transform

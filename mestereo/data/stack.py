@@ -43,29 +43,33 @@ class ExposureSettings:
     same_noise: bool = False
 
     @classmethod
-    def create(
-        cls,
-        evs: Sequence[float] | None,
-        lighting: str | None,
-        stops: float,
-        response: str,
-        keep_original: bool,
-        condition: str | None = None,
-        sensor: Mapping | None = None,
-    ) -> ExposureSettings:
-        """Settings from a data set's arguments; a named ``condition`` replaces evs/lighting/stops/response."""
-        settings = cls(
-            evs=None if evs is None else tuple(float(ev) for ev in evs),
-            lighting=lighting, stops=float(stops), response=response, keep_original=keep_original,
-        )
+    def create(cls, base: ExposureSettings | None = None, *, condition: str | None = None,
+               **options) -> ExposureSettings:
+        """``options`` (any of the fields) laid over ``base`` (default: the class defaults); a named
+        ``condition`` (:data:`mestereo.data.conditions.CONDITIONS`) then replaces evs/lighting/stops/response.
+
+        Example:
+            >>> ExposureSettings.create(condition="spot7_filmic_ev2").response
+            'filmic'
+            >>> ExposureSettings.create(evs=None).exposure_values()
+            [0.0]
+        """
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - names)
+        if unknown:
+            raise ValueError(f"exposure settings must be among {sorted(names | {'condition'})}, got {unknown}")
+        if "evs" in options and options["evs"] is not None:
+            evs = options["evs"]
+            if isinstance(evs, (str, int, float)) or not isinstance(evs, Sequence):
+                raise TypeError(f"evs must be a sequence of exposure values or None, got {evs!r}")
+            options["evs"] = tuple(float(ev) for ev in evs)
+        if "stops" in options:
+            options["stops"] = float(options["stops"])
+        settings = replace(base if base is not None else cls(), **options)
         if condition is not None:
             chosen = named_condition(condition)
             settings = replace(settings, **{**chosen, "evs": tuple(chosen["evs"])})
-        sensor = dict(sensor or {})
-        unknown = sorted(set(sensor) - set(SENSOR_OPTIONS))
-        if unknown:
-            raise ValueError(f"sensor options must be among {SENSOR_OPTIONS}, got {unknown}")
-        return replace(settings, **sensor)
+        return settings
 
     def exposure_values(self) -> list[float]:
         """The EV of every exposure of :meth:`stack`'s result, darkest first (the original pair is EV 0)."""
@@ -101,3 +105,27 @@ class ExposureSettings:
         if self.keep_original and field is None and not linear_input and 0.0 in evs:
             stack[evs.index(0.0)] = pair
         return stack
+
+
+BRACKET = ExposureSettings()
+"""The default bracket around an original pair: EV -2, 0 and +2, no lighting, the original kept as EV 0."""
+
+
+def exposure_settings(exposure: ExposureSettings | Mapping | None, default: ExposureSettings) -> ExposureSettings:
+    """A data set's ``exposure`` argument as settings: ``None`` gives ``default``, a mapping of fields (and
+    ``condition``) is laid over it (what a config's ``dataset.exposure`` node holds), settings pass as they are.
+
+    Example:
+        >>> exposure_settings({"evs": [-1, 1]}, ExposureSettings(lighting="ramp"))
+        ... # doctest: +ELLIPSIS
+        ExposureSettings(evs=(-1.0, 1.0), lighting='ramp', ...)
+    """
+    if exposure is None:
+        return default
+    if isinstance(exposure, ExposureSettings):
+        return exposure
+    if not isinstance(exposure, Mapping):
+        raise TypeError(f"exposure must be ExposureSettings, a mapping of its fields or None, "
+                        f"got {type(exposure).__name__}")
+    return ExposureSettings.create(default, **{str(k): v for k, v in exposure.items()})
+

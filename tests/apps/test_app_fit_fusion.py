@@ -135,12 +135,13 @@ def test_scenes_are_the_data_groups_with_the_fits_size_seed_and_capture():
     overrides = ["fit.height=32", "fit.width=48"]
     cfg = compose(overrides, config_name="fit_fusion")
     # the default data group renders the very scenes ProceduralStereo's defaults do: the shipped presets'
-    reference = ProceduralStereo(length=1, height=32, width=48, seed=cfg.fit.seed + 3, **scene_settings(cfg, 3))[0]
+    reference = ProceduralStereo(length=1, height=32, width=48, seed=cfg.fit.seed + 3,
+                                 exposure=scene_settings(cfg, 3))[0]
     assert same_scene(scene(cfg, 3), reference)
     # and a data option reaches the fit
     thin = scene(compose([*overrides, "data.dataset.thin_structures=1.0"], config_name="fit_fusion"), 3)
     assert same_scene(thin, ProceduralStereo(length=1, height=32, width=48, seed=cfg.fit.seed + 3,
-                                             thin_structures=1.0, **scene_settings(cfg, 3))[0])
+                                             thin_structures=1.0, exposure=scene_settings(cfg, 3))[0])
     assert not same_scene(thin, reference)
 
 

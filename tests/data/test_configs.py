@@ -8,6 +8,7 @@ from ondisk import random_image, save_png, write_2006_scene, write_2014_scene, w
 
 from mestereo.config import compose, config_dir
 from mestereo.data import (
+    ExposureSettings,
     Middlebury2005,
     Middlebury2006,
     Middlebury2014,
@@ -30,7 +31,7 @@ def test_every_data_config_has_a_name_and_a_dataset():
 
 
 def test_sample_and_procedural_instantiate():
-    sample = instantiate(compose(["data=sample", "data.dataset.evs=null"]).data.dataset)
+    sample = instantiate(compose(["data=sample", "data.dataset.exposure.evs=null"]).data.dataset)
     assert isinstance(sample, MotorcycleSample) and sample[0]["stereo"].shape == (1, 2, 3, 500, 741)
     procedural = instantiate(compose(["data=procedural", "data.dataset.length=3", "data.dataset.height=32",
                                       "data.dataset.width=48", "seed=5"]).data.dataset)
@@ -40,7 +41,7 @@ def test_sample_and_procedural_instantiate():
 
 
 def test_sample_condition_override():
-    dataset = instantiate(compose(["data=sample", "data.dataset.condition=window8_filmic_n5"]).data.dataset)
+    dataset = instantiate(compose(["data=sample", "data.dataset.exposure.condition=window8_filmic_n5"]).data.dataset)
     assert dataset.settings.evs == (-3.0, -1.5, 0.0, 1.5, 3.0) and dataset.settings.lighting == "window"
 
 
@@ -72,3 +73,23 @@ def test_folder_config_with_root_or_lists(tmp_path):
     listed = instantiate(compose(["data=folder", "data.root=null", f"data.dataset.left=[{left}]",
                                   f"data.dataset.right=[{right}]"]).data.dataset)
     assert listed[0]["stereo"].shape == (1, 2, 3, 5, 7)
+
+
+@pytest.mark.parametrize(("name", "default"), [
+    ("sample", "mestereo.data.sample.MOTORCYCLE_EXPOSURE"),
+    ("procedural", "mestereo.data.procedural.PROCEDURAL_EXPOSURE"),
+    ("procedural_hard", "mestereo.data.procedural.PROCEDURAL_EXPOSURE"),
+    ("middlebury2014", "mestereo.data.stack.BRACKET"),
+    ("sceneflow", "mestereo.data.stack.BRACKET"),
+])
+def test_every_simulating_data_config_holds_the_one_exposure_node_at_its_data_sets_default(name, default):
+    from hydra.utils import get_object
+
+    from mestereo.data.stack import exposure_settings
+
+    node = compose([f"data={name}"]).data.dataset.exposure
+    # the same keys everywhere (the shared node), and the values its data set assumes without a config
+    assert set(node) == {"evs", "lighting", "stops", "response", "keep_original", "condition"}
+    expected = get_object(default)
+    assert exposure_settings(node, expected) == expected
+    assert exposure_settings(node, ExposureSettings()) == expected

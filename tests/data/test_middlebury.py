@@ -31,7 +31,7 @@ def test_2014_item_keeps_the_original_as_ev0(tmp_path):
 
 def test_2014_right_image_variants_single_scene_root_and_no_simulation(tmp_path):
     scene = write_2014_scene(tmp_path)
-    item = Middlebury2014(tmp_path, evs=None, right_image="im1E")[0]
+    item = Middlebury2014(tmp_path, {"evs": None}, right_image="im1E")[0]
     assert item["stereo"].shape == (1, 2, 3, 12, 20)
     assert torch.equal(item["stereo"][0, 1], as_tensor(scene["images"]["im1E"]))
     with pytest.raises(ValueError, match="right_image must be one of"):
@@ -40,7 +40,7 @@ def test_2014_right_image_variants_single_scene_root_and_no_simulation(tmp_path)
 
 def test_2014_downsample(tmp_path):
     scene = write_2014_scene(tmp_path, height=12, width=20)
-    item = Middlebury2014(tmp_path, evs=None, downsample=2)[0]
+    item = Middlebury2014(tmp_path, {"evs": None}, downsample=2)[0]
     left = as_tensor(scene["images"]["im0"])
     torch.testing.assert_close(item["stereo"][0, 0], torch.nn.functional.avg_pool2d(left, 2))
     torch.testing.assert_close(item["disparity"][0, 1:, 2:], torch.from_numpy(scene["disparity"][3::2, 5::2]) / 2)

@@ -119,7 +119,7 @@ def test_radiance_is_hdr_and_no_exposure_holds_the_whole_scene():
         low, high = torch.quantile(luminance, torch.tensor([0.02, 0.98]))
         spans.append(torch.log2(high / low).item())
     assert min(spans) > 4 and sorted(spans)[len(spans) // 2] > 6  # stops between the 2% and 98% radiance
-    dataset = ProceduralStereo(length=10, height=48, width=64, evs=(-2.0, 0.0, 2.0), stops=8.0)
+    dataset = ProceduralStereo(length=10, height=48, width=64, exposure={"evs": (-2.0, 0.0, 2.0)}, stops=8.0)
     dark, bright = torch.zeros(len(dataset), 3), torch.zeros(len(dataset), 3)
     for index in range(len(dataset)):
         left = dataset[index]["stereo"][:, 0]
@@ -131,7 +131,7 @@ def test_radiance_is_hdr_and_no_exposure_holds_the_whole_scene():
 
 
 def test_dataset_items_are_deterministic_and_of_the_standard_form():
-    dataset = ProceduralStereo(length=3, height=32, width=48, evs=(-1.0, 1.0), seed=10)
+    dataset = ProceduralStereo(length=3, height=32, width=48, exposure={"evs": (-1.0, 1.0)}, seed=10)
     item = dataset[1]
     assert set(item) == {"stereo", "disparity", "calib", "name", "evs"} and item["name"] == "procedural-000011"
     assert item["evs"] == [-1.0, 1.0]
@@ -142,7 +142,8 @@ def test_dataset_items_are_deterministic_and_of_the_standard_form():
     assert {"focal", "baseline", "doffs"} <= set(item["calib"])
     with pytest.raises(IndexError):
         dataset[3]
-    assert ProceduralStereo(length=1, height=16, width=24, evs=None)[0]["stereo"].shape == (1, 2, 3, 16, 24)
+    single = ProceduralStereo(length=1, height=16, width=24, exposure={"evs": None})[0]
+    assert single["stereo"].shape == (1, 2, 3, 16, 24)
     batch = torch.utils.data.default_collate([dataset[0], dataset[1]])
     assert batch["stereo"].shape == (2, 2, 2, 3, 32, 48) and batch["calib"]["focal"].shape == (2,)
 
@@ -293,7 +294,8 @@ def test_repetitive_layers_have_two_levels():
 
 
 def test_wide_rendering_items_lose_no_match_to_the_border():
-    dataset = ProceduralStereo(length=3, height=48, width=64, evs=(0.0,), margin=math.inf, max_disparity=30.0, **HARD)
+    dataset = ProceduralStereo(length=3, height=48, width=64, exposure={"evs": (0.0,)}, margin=math.inf,
+                               max_disparity=30.0, **HARD)
     for index in range(3):
         item = dataset[index]
         scene = render_scene(index, 48, 64, margin=math.inf, max_disparity=30.0, **HARD)

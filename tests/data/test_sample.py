@@ -7,7 +7,8 @@ import torch.nn.functional as F
 
 from mestereo.data import ExposureSettings, MotorcycleSample, motorcycle_calib, sample_motorcycle, stereo_illumination
 from mestereo.data.exposure import simulate_stereo_exposures
-from mestereo.data.sample import MOTORCYCLE_FULL_CALIB, motorcycle_pair
+from mestereo.data.sample import MOTORCYCLE_EXPOSURE, MOTORCYCLE_FULL_CALIB, motorcycle_pair
+from mestereo.data.stack import BRACKET, exposure_settings
 
 
 @pytest.fixture(scope="module")
@@ -90,9 +91,9 @@ def test_ground_truth_is_left_referenced_disparity(pair):
 
 def test_without_lighting_ev0_is_the_original(pair):
     views, _ = pair
-    item = sample_motorcycle(lighting=None)
+    item = sample_motorcycle({"lighting": None})
     assert torch.equal(item["stereo"][1], views)
-    single = sample_motorcycle(evs=None)
+    single = sample_motorcycle({"evs": None})
     assert single["stereo"].shape == (1, 2, 3, 500, 741) and torch.equal(single["stereo"][0], views)
 
 
@@ -122,13 +123,34 @@ def test_lighting_follows_the_scene_into_the_right_view(pair):
 
 
 def test_conditions_and_the_dataset(default_item):
-    named = sample_motorcycle(condition="ramp6_srgb_ev2")  # the default scene, by name: same draw
+    named = sample_motorcycle({"condition": "ramp6_srgb_ev2"})  # the default scene, by name: same draw
     assert torch.equal(named["stereo"], default_item["stereo"])
-    five = ExposureSettings.create((0.0,), None, 6.0, "srgb", True, condition="window8_filmic_n5")
+    five = ExposureSettings.create(evs=(0.0,), lighting=None, condition="window8_filmic_n5")
     assert five.evs == (-3.0, -1.5, 0.0, 1.5, 3.0) and (five.lighting, five.response) == ("window", "filmic")
     dataset = MotorcycleSample()
     assert len(dataset) == 1 and torch.equal(dataset[0]["stereo"], default_item["stereo"])
     with pytest.raises(IndexError):
         dataset[1]
     with pytest.raises(ValueError, match="condition must be one of"):
-        sample_motorcycle(condition="sunset")
+        sample_motorcycle({"condition": "sunset"})
+
+
+def test_exposure_node_is_laid_over_each_data_sets_default():
+    # a mapping changes only what it names: the sample keeps its ramp, a bracket keeps no lighting
+    sample = exposure_settings({"evs": [-1, 1]}, MOTORCYCLE_EXPOSURE)
+    assert sample.evs == (-1.0, 1.0) and sample.lighting == "ramp" and sample.stops == 6.0
+    plain = exposure_settings({"response": "gamma", "noise": False}, BRACKET)
+    assert plain.lighting is None and plain.response == "gamma" and plain.noise is False
+    assert exposure_settings(None, BRACKET) is BRACKET and exposure_settings(sample, BRACKET) is sample
+    # a condition wins over the fields given beside it
+    named = exposure_settings({"condition": "diagonal5_srgb_ev1", "lighting": "spot"}, MOTORCYCLE_EXPOSURE)
+    assert (named.lighting, named.stops, named.evs) == ("diagonal", 5.0, (-1.0, 0.0, 1.0))
+
+
+def test_exposure_node_errors_name_the_offender():
+    with pytest.raises(ValueError, match="got \\['ev'\\]"):
+        exposure_settings({"ev": [0.0]}, BRACKET)
+    with pytest.raises(TypeError, match="exposure must be ExposureSettings"):
+        exposure_settings([-2.0, 0.0, 2.0], BRACKET)
+    with pytest.raises(TypeError, match="evs must be a sequence"):
+        exposure_settings({"evs": 2.0}, BRACKET)

@@ -27,7 +27,7 @@ def test_frames_disparity_and_calibration(tmp_path):
 
 def test_passes_splits_and_errors(tmp_path):
     write_sceneflow(tmp_path, pass_="final", split="TEST", frames=(6,))
-    assert len(SceneFlow(tmp_path, pass_="final", split="test", evs=None)) == 1
+    assert len(SceneFlow(tmp_path, pass_="final", split="test", exposure={"evs": None})) == 1
     with pytest.raises(MissingDataError, match="frames_cleanpass/TEST: missing FlyingThings3D frames folder"):
         SceneFlow(tmp_path, pass_="clean", split="test")
     with pytest.raises(ValueError, match="pass_ must be"):

@@ -61,7 +61,7 @@ def test_crop_drops_matches_outside_the_right_view():
 def test_same_key_same_sample_and_epochs_differ():
     from mestereo.data.procedural import ProceduralStereo
 
-    ds = AugmentedStereo(ProceduralStereo(length=3, height=36, width=52, evs=(-2.0, 0.0, 2.0)),
+    ds = AugmentedStereo(ProceduralStereo(length=3, height=36, width=52, exposure={"evs": (-2.0, 0.0, 2.0)}),
                          {"crop": [32, 48], "exposures": 2}, seed=7)
     a, b, c = ds[(1, 4)], ds[(1, 4)], ds[(1, 5)]
     assert a["stereo"].shape == (2, 2, 3, 32, 48)
@@ -204,7 +204,8 @@ def test_wide_procedural_crops_lose_no_match_to_the_crop_border():
 
     from mestereo.data.procedural import ProceduralStereo
 
-    data = ProceduralStereo(length=3, height=40, width=64, evs=(0.0,), margin=math.inf, max_disparity=24.0)
+    data = ProceduralStereo(length=3, height=40, width=64, exposure={"evs": (0.0,)}, margin=math.inf,
+                            max_disparity=24.0)
     settings = {"crop": [32, 40], "responses": [], "vflip": 0.0, "keep_border": True}
     for index in range(3):
         full = data[index]["disparity"]

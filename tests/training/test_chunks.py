@@ -15,7 +15,7 @@ from mestereo.training.history import read_chunks
 STEPS = 4
 SHARP = [
     "experiment=du2cnn_sharp", "data.dataset.height=40", "data.dataset.width=96", "data.dataset.length=16",
-    "data.dataset.evs=[0.0]", "train.augment.crop=[32,64]", "train.batch_size=2",
+    "data.dataset.exposure.evs=[0.0]", "train.augment.crop=[32,64]", "train.batch_size=2",
     "model.du2cnn.encoder.stem_channels=8", "model.du2cnn.encoder.widths=[8,8,16,16,16]",
     "model.du2cnn.encoder.expansions=[1,1,1,2,2]", "model.du2cnn.decoder.channels=16",
     "model.du2cnn.matching.max_disparity=16", "model.du2cnn.matching.refinement.iterations=2",

@@ -16,7 +16,7 @@ from mestereo.apps import cli
 
 # A micro Du2CNN on 32x64 crops of 40x72 procedural scenes with 2 exposures: a step takes milliseconds.
 TINY = [
-    "data.dataset.height=40", "data.dataset.width=72", "data.dataset.length=16", "data.dataset.evs=[-1.0,1.0]",
+    "data.dataset.height=40", "data.dataset.width=72", "data.dataset.length=16", "data.dataset.exposure.evs=[-1.0,1.0]",
     "train.augment.crop=[32,64]", "train.augment.exposures=2",
     "model.du2cnn.mono.width=8", "model.du2cnn.mono.features=8", "model.du2cnn.mono.head_channels=4",
     "model.du2cnn.encoder.stem_channels=8", "model.du2cnn.encoder.widths=[8,8,16,16,16]",
