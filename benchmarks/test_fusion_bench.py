@@ -13,7 +13,8 @@ import pytest
 import skimage.data
 import torch
 
-from mestereo import DisparityFusion, ExposureFusion
+from mestereo import DisparityFusion, ExposureFusion, LearnedFusion
+from mestereo.fusion.learned import fusion_features, masked_softmax
 from mestereo.fusion.pyramid import pyr_down, pyr_up
 from mestereo.image import to_unit_float
 
@@ -107,6 +108,40 @@ def test_confident_fusion(benchmark, interleaved, stack_u8, disparities, mertens
     if path == "compiled":
         fuse = _compile(fuse, benchmark, d, images, dr)
     interleaved(benchmark, f"confident fusion, {path}, {device}", lambda: fuse(d, images, dr), mertens, device)
+
+
+@pytest.fixture(scope="module")
+def holed(disparities):
+    """The disparities with 12 % holes (NaN), about what SGBM leaves on the sample."""
+    left, right = (t.clone() for t in disparities)
+    rng = np.random.default_rng(1)
+    for t in (left, right):
+        t[torch.from_numpy(rng.random(t.shape) < 0.12)] = float("nan")
+    return left, right
+
+
+@pytest.mark.parametrize("device", DEVICES)
+@pytest.mark.parametrize("part", ["weights + blend", "measures", "whole, with fill"])
+def test_learned_fusion(benchmark, interleaved, stack_u8, holed, mertens, device, part):
+    # conf/fusion/learned.yaml with its shipped weights; "weights + blend": the network, the masked softmax and
+    # the weighted mean from the measures (fusion_features, computed once before); "measures": those inputs alone
+    fusion = LearnedFusion(weights="learned_fusion_sgbm", method="mean").to(device).eval()
+    images = to_unit_float(_as_tensor(stack_u8, device))
+    d, dr = (t.to(device) for t in holed)
+    if part == "weights + blend":
+        with torch.inference_mode():
+            features = fusion_features(d, images, dr)
+        fusion.fill = False
+
+        def ours():
+            return fusion.blend(d, masked_softmax(fusion.net(features), d.isfinite()))
+    elif part == "measures":
+        def ours():
+            return fusion_features(d, images, dr)
+    else:
+        def ours():
+            return fusion(d, images, dr)
+    interleaved(benchmark, f"learned fusion, {part}, {device}", ours, mertens, device)
 
 
 @pytest.mark.parametrize("device", DEVICES)

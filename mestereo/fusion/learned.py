@@ -119,7 +119,7 @@ def fusion_features(
     logs = [torch.log(m.clamp_min(1e-4)) / 4 for m in measures]
     channels = [relative, deviation, valid.to(dt), *measures[:2], density, exposure, contrast, grey(images), *logs]
     features = torch.cat([c.to(dt) for c in channels], dim=2)
-    return torch.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
+    return features.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)  # in place: the concatenation is a new tensor
 
 
 class SetContext(nn.Module):
@@ -137,10 +137,11 @@ class SetContext(nn.Module):
         b, n, c = x.shape[:3]
         # the 1x1 convolution of the concatenation, split by its input blocks: the pooled terms are computed
         # once per stack and broadcast over the exposures (no concatenated copy)
+        # (contiguous blocks: a sliced weight sends the convolution down a slow path)
         w = self.mix.weight
-        own = F.conv2d(x.flatten(0, 1), w[:, :c], self.mix.bias).unflatten(0, (b, n))
-        pooled = F.conv2d(x.mean(1), w[:, c : 2 * c]) + F.conv2d(x.amax(1), w[:, 2 * c :])
-        return x + F.relu(own + pooled[:, None])
+        own = F.conv2d(x.flatten(0, 1), w[:, :c].contiguous(), self.mix.bias).unflatten(0, (b, n))
+        pooled = F.conv2d(x.mean(1), w[:, c : 2 * c].contiguous()) + F.conv2d(x.amax(1), w[:, 2 * c :].contiguous())
+        return x + own.add_(pooled[:, None]).relu_()
 
 
 class FusionNet(nn.Module):
@@ -171,18 +172,47 @@ class FusionNet(nn.Module):
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         b, n, c, h, w = features.shape
         x = features.flatten(0, 1)
-        # 2 x 2 means (the last row or column of an odd size averages what it has)
-        half = F.avg_pool2d(x, 2, ceil_mode=True) if h > 1 or w > 1 else x
-        s1 = F.relu(self.stem(half))
+        s1 = F.relu(half_linear(x, self.stem.weight, self.stem.bias))
         s1 = self.context1(s1.unflatten(0, (b, n))).flatten(0, 1)
         s2 = F.relu(self.down(s1))
         s2 = F.relu(self.body(s2))
         s2 = self.context2(s2.unflatten(0, (b, n))).flatten(0, 1)
-        u = F.interpolate(s2, size=s1.shape[-2:], mode="bilinear", align_corners=False)
-        u = F.relu(self.up(torch.cat([s1, u], 1)))
+        # the 1x1 convolution of [s1, upsampled s2], split by its input blocks (no concatenated copy); the
+        # bilinear upsampling commutes with it, so s2's block runs at 1/4 and its narrower result is upsampled
+        c1 = s1.shape[1]
+        up = self.up.weight
+        u = F.interpolate(F.conv2d(s2, up[:, c1:].contiguous()), size=s1.shape[-2:], mode="bilinear",
+                          align_corners=False)
+        u = u.add_(F.conv2d(s1, up[:, :c1].contiguous(), self.up.bias)).relu_()
         u = self.context3(u.unflatten(0, (b, n))).flatten(0, 1)
         logits = F.interpolate(self.head(u), size=(h, w), mode="bilinear", align_corners=False) + self.pixel(x)
         return logits.unflatten(0, (b, n))
+
+
+def half_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
+    """A 1x1 convolution of the 2x2 means of ``x``: ``(B, C, H, W) -> (B, C', ceil(H/2), ceil(W/2))``.
+
+    Equal to ``F.conv2d(F.avg_pool2d(x, 2, ceil_mode=True), weight, bias)`` (the last row or column of an
+    odd size averages what it has), in one pass over ``x``: a 2x2 convolution of stride 2 with the 1x1
+    weights spread over the window, and the odd last row or column on its own.
+
+    Example:
+        >>> x, w = torch.rand(2, 5, 7, 9), torch.rand(4, 5, 1, 1)
+        >>> ref = F.conv2d(F.avg_pool2d(x, 2, ceil_mode=True), w)
+        >>> torch.allclose(half_linear(x, w), ref, atol=1e-6)
+        True
+    """
+    h, w = x.shape[-2:]
+    if h < 2 or w < 2:
+        return F.conv2d(F.avg_pool2d(x, 2, ceil_mode=True), weight, bias)
+    out = F.conv2d(x, weight.expand(-1, -1, 2, 2) / 4, bias, stride=2)  # drops an odd last row / column
+    if w % 2:  # the last column: means of its row pairs (and its own last pixel for an odd height)
+        column = F.avg_pool2d(x[..., -1:], (2, 1), ceil_mode=True)
+        out = torch.cat([out, F.conv2d(column[..., : h // 2, :], weight, bias)], -1)
+    if h % 2:  # the last row: means of its column pairs, the corner pixel alone
+        row = F.avg_pool2d(x[..., -1:, :], (1, 2), ceil_mode=True)
+        out = torch.cat([out, F.conv2d(row, weight, bias)], -2)
+    return out
 
 
 def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:

@@ -21,6 +21,7 @@ from mestereo.fusion.learned import (
     FusionNet,
     Residual,
     fusion_features,
+    half_linear,
     masked_softmax,
     read_weights_info,
     shipped_weights,
@@ -159,6 +160,43 @@ def test_features_are_finite_and_follow_their_definitions():
     torch.testing.assert_close(grey, 0.299 * im[:, :, 0] + 0.587 * im[:, :, 1] + 0.114 * im[:, :, 2], atol=2e-3, rtol=0)
     # without the right view the consistency channel is 0
     assert (fusion_features(d, im)[:, :, FEATURES.index("consistency")] == 0).all()
+
+
+def _reference_net(net: FusionNet, features: torch.Tensor) -> torch.Tensor:
+    """FusionNet as its docstring defines it, op by op: 2x2 means, the stem, Deep Sets context as a 1x1
+    convolution of the concatenation [x, mean, max], the U-Net with a concatenated skip, the per-pixel term."""
+    def context(module, x):
+        n = x.shape[1]
+        joined = torch.cat([x, x.mean(1, keepdim=True).expand_as(x), x.amax(1, keepdim=True).expand_as(x)], 2)
+        return x + F.relu(module.mix(joined.flatten(0, 1)).unflatten(0, (x.shape[0], n)))
+
+    b, n, c, h, w = features.shape
+    x = features.flatten(0, 1)
+    s1 = F.relu(net.stem(F.avg_pool2d(x, 2, ceil_mode=True)))
+    s1 = context(net.context1, s1.unflatten(0, (b, n))).flatten(0, 1)
+    s2 = F.relu(net.body(F.relu(net.down(s1))))
+    s2 = context(net.context2, s2.unflatten(0, (b, n))).flatten(0, 1)
+    u = F.interpolate(s2, size=s1.shape[-2:], mode="bilinear", align_corners=False)
+    u = F.relu(net.up(torch.cat([s1, u], 1)))
+    u = context(net.context3, u.unflatten(0, (b, n))).flatten(0, 1)
+    logits = F.interpolate(net.head(u), size=(h, w), mode="bilinear", align_corners=False) + net.pixel(x)
+    return logits.unflatten(0, (b, n))
+
+
+@pytest.mark.parametrize(("h", "w"), [(2, 2), (5, 4), (6, 9), (13, 17), (31, 1), (1, 8), (3, 3)])
+def test_network_equals_its_definition_op_by_op(h, w):
+    # the fast forward (one strided pass for the 2x2 means and the stem, split 1x1 convolutions, the skip's
+    # convolution before its upsampling) computes the plain formulation
+    torch.manual_seed(h * 100 + w)
+    net = FusionNet(6, (4, 5)).double()
+    for param in net.parameters():
+        param.data.normal_(0, 0.5)
+    x = torch.randn(2, 3, 6, h, w, dtype=torch.float64)
+    with torch.no_grad():
+        assert torch.allclose(net(x), _reference_net(net, x), atol=1e-10)
+    weight, bias = torch.randn(3, 6, 1, 1, dtype=torch.float64), torch.randn(3, dtype=torch.float64)
+    ref = F.conv2d(F.avg_pool2d(x.flatten(0, 1), 2, ceil_mode=True), weight, bias)
+    assert torch.allclose(half_linear(x.flatten(0, 1), weight, bias), ref, atol=1e-12)
 
 
 def test_gradcheck_network():
