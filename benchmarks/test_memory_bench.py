@@ -57,7 +57,7 @@ def measure(capture, out, backend: str, tiled: bool) -> dict[str, float]:
 
 
 @pytest.mark.parametrize("tiled", [False, True], ids=["whole", "tiled"])
-@pytest.mark.parametrize("backend", ["du2cnn", "sgbm"])
+@pytest.mark.parametrize("backend", ["du2cnn", "du2cnn_guided", "sgbm"])
 def test_infer_peak_memory(benchmark, capsys, capture, tmp_path, backend, tiled):
     figures = {}
 

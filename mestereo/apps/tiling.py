@@ -29,7 +29,7 @@ from mestereo.stereo.sgbm import SGBMStereo
 #: Peak bytes per pixel and exposure of ``mestereo infer`` with a backend (peak resident memory of the
 #: whole command, measured by benchmarks/test_memory_bench.py at 1000x1500 with three exposures);
 #: other backends: the network's.
-BYTES_PER_PIXEL = {"du2cnn": 329.0, "sgbm": 265.0}
+BYTES_PER_PIXEL = {"du2cnn": 329.0, "du2cnn_guided": 529.0, "sgbm": 265.0}
 
 #: Rows of context above and below each SGBM strip: full-width strips hold every match, and with 64 rows
 #: about 99 % of the pixels away from the seams come out as without strips (SGBM's paths run further).

@@ -118,3 +118,9 @@ def test_tiled_stereo_checks_its_arguments():
         TiledStereo(Pointwise(), (8, 8), -1)
     with pytest.raises(ValueError, match="core"):
         TiledStereo(Pointwise(), (0, 8), 2)
+
+
+def test_the_guided_network_is_estimated_with_its_own_measured_footprint():
+    # the matching network runs at the input's size: its estimate is its own, above the compact network's
+    assert peak_bytes(1000, 1500, 3, "du2cnn_guided") == pytest.approx(529.0 * 1000 * 1500 * 3)
+    assert peak_bytes(1000, 1500, 3, "du2cnn_guided") > peak_bytes(1000, 1500, 3, "du2cnn")
