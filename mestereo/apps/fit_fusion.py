@@ -130,11 +130,18 @@ def confident_preset(fusion: DisparityFusion) -> DictConfig:
     })
 
 
-def confident_header(command: str, scores: dict[str, float]) -> list[str]:
-    """The comment lines above a :func:`confident_preset`: what it is, the command that fitted it, its scores."""
+#: What each preset is: the first lines of its header.
+CONFIDENT_ABOUT = ("Confidence-aware fusion (left-right consistency, texture SNR, matcher confidence, plus the paper's",
+                   "contrast and well-exposedness), exponents fitted on procedural scenes by:")
+LEARNED_ABOUT = ("The learned fusion (mestereo.fusion.learned.LearnedFusion): a small CNN shared by the exposures,",
+                 "with the confidence measures as its inputs, fitted on procedural scenes by:")
+
+
+def preset_header(about: tuple[str, ...], command: str, scores: dict[str, float]) -> list[str]:
+    """The comment lines above a preset: what it is (``CONFIDENT_ABOUT`` or ``LEARNED_ABOUT``), the command that
+    fitted it, its held-out scores, and what its fill does."""
     return [
-        "Confidence-aware fusion (left-right consistency, texture SNR, matcher confidence, plus the paper's",
-        "contrast and well-exposedness), exponents fitted on procedural scenes by:",
+        *about,
         f"  {command}",
         score_line(scores),
         "fill: what no exposure matched, filled edge-aware from the left images (false: NaN holes)",
@@ -164,17 +171,6 @@ def learned_preset(cfg: DictConfig, method: str, name: str) -> DictConfig:
         "fill": True,
         "fill_sigma": float(f.fill_sigma),
     })
-
-
-def learned_header(command: str, scores: dict[str, float]) -> list[str]:
-    """The comment lines above a :func:`learned_preset`."""
-    return [
-        "The learned fusion (mestereo.fusion.learned.LearnedFusion): a small CNN shared by the exposures,",
-        "with the confidence measures as its inputs, fitted on procedural scenes by:",
-        f"  {command}",
-        score_line(scores),
-        "fill: what no exposure matched, filled edge-aware from the left images",
-    ]
 
 
 def write_preset(text: str, out: Path, name: str, preset_path: str | None) -> None:
@@ -260,7 +256,7 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
         "machine": f"{platform.machine()}, {torch.get_num_threads()} torch thread(s), torch {torch.__version__}",
     }
     (out / f"{name}.json").write_text(json.dumps(info, indent=2) + "\n")
-    text = preset_text(learned_header(command.strip(), scores), learned_preset(cfg, method, name))
+    text = preset_text(preset_header(LEARNED_ABOUT, command.strip(), scores), learned_preset(cfg, method, name))
     if lc.weights_path:
         target = Path(lc.weights_path)
         target.write_bytes(weights.read_bytes())
@@ -310,7 +306,7 @@ def run(cfg: DictConfig) -> torch.nn.Module:
     write_csv(out / "fit_curve.csv", curve, ["levels", "step", "soft_bad"])
     # the command that reproduces the preset (where Hydra put its output is not part of it)
     command = "mestereo fit_fusion " + " ".join(a for a in sys.argv[1:] if not a.startswith("hydra."))
-    text = preset_text(confident_header(command.strip(), scores), confident_preset(best))
+    text = preset_text(preset_header(CONFIDENT_ABOUT, command.strip(), scores), confident_preset(best))
     write_preset(text, out, "confident.yaml", cfg.fit.preset_path)
     print(text)
     print(f"mestereo fit_fusion: wrote {out / 'confident.yaml'}")

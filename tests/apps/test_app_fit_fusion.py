@@ -13,10 +13,11 @@ from omegaconf import OmegaConf
 
 from mestereo import DisparityFusion, LearnedFusion
 from mestereo.apps.fit_fusion import (
-    confident_header,
+    CONFIDENT_ABOUT,
+    LEARNED_ABOUT,
     confident_preset,
-    learned_header,
     learned_preset,
+    preset_header,
     preset_text,
     scene,
     scene_settings,
@@ -97,7 +98,8 @@ def test_confident_preset_loads_back_as_the_fitted_fusion(tmp_path):
                  "confidence": 3.96712, "sigma": 0.16304, "tau": 2.02958}
     fitted = DisparityFusion(**exponents, levels=2, median_kernel=5, window=5, response="gamma",
                              method="median", learnable=True)
-    header = confident_header("mestereo fit_fusion fit.steps=3", {"levels=1": 0.125, "levels=1 median": 0.1166})
+    header = preset_header(CONFIDENT_ABOUT, "mestereo fit_fusion fit.steps=3",
+                           {"levels=1": 0.125, "levels=1 median": 0.1166})
     text = preset_text(header, confident_preset(fitted))
     lines = text.splitlines()
     assert lines[:len(header)] == [f"# {line}" for line in header] and lines[len(header)].startswith("_target_:")
@@ -114,7 +116,8 @@ def test_confident_preset_loads_back_as_the_fitted_fusion(tmp_path):
 def test_learned_preset_loads_back_as_the_fitted_fusion(tmp_path):
     cfg = compose(["fusion=learned", "fusion.sigma=0.3", "fusion.tau=1.5", "fusion.fill_sigma=0.05",
                    "fusion.response=gamma", "fusion.window=5", "fusion.consistency=false"], config_name="fit_fusion")
-    header = learned_header("mestereo fit_fusion fusion=learned", {"confident": 0.17, "mixture median": 0.15})
+    header = preset_header(LEARNED_ABOUT, "mestereo fit_fusion fusion=learned",
+                           {"confident": 0.17, "mixture median": 0.15})
     text = preset_text(header, learned_preset(cfg, "mean", "learned_fusion_sgbm"))
     assert text.splitlines()[:len(header)] == [f"# {line}" for line in header]
     fusion = load_fusion_option(tmp_path, "mine", text)
