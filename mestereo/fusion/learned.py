@@ -137,10 +137,9 @@ class SetContext(nn.Module):
         b, n, c = x.shape[:3]
         # the 1x1 convolution of the concatenation, split by its input blocks: the pooled terms are computed
         # once per stack and broadcast over the exposures (no concatenated copy)
-        # (contiguous blocks: a sliced weight sends the convolution down a slow path)
         w = self.mix.weight
-        own = F.conv2d(x.flatten(0, 1), w[:, :c].contiguous(), self.mix.bias).unflatten(0, (b, n))
-        pooled = F.conv2d(x.mean(1), w[:, c : 2 * c].contiguous()) + F.conv2d(x.amax(1), w[:, 2 * c :].contiguous())
+        own = conv1x1(x.flatten(0, 1), w[:, :c], self.mix.bias).unflatten(0, (b, n))
+        pooled = conv1x1(x.mean(1), w[:, c : 2 * c]) + conv1x1(x.amax(1), w[:, 2 * c :])
         return x + own.add_(pooled[:, None]).relu_()
 
 
@@ -181,12 +180,31 @@ class FusionNet(nn.Module):
         # bilinear upsampling commutes with it, so s2's block runs at 1/4 and its narrower result is upsampled
         c1 = s1.shape[1]
         up = self.up.weight
-        u = F.interpolate(F.conv2d(s2, up[:, c1:].contiguous()), size=s1.shape[-2:], mode="bilinear",
-                          align_corners=False)
-        u = u.add_(F.conv2d(s1, up[:, :c1].contiguous(), self.up.bias)).relu_()
+        u = F.interpolate(conv1x1(s2, up[:, c1:]), size=s1.shape[-2:], mode="bilinear", align_corners=False)
+        u = u.add_(conv1x1(s1, up[:, :c1], self.up.bias)).relu_()
         u = self.context3(u.unflatten(0, (b, n))).flatten(0, 1)
-        logits = F.interpolate(self.head(u), size=(h, w), mode="bilinear", align_corners=False) + self.pixel(x)
-        return logits.unflatten(0, (b, n))
+        head = conv1x1(u, self.head.weight, self.head.bias)
+        logits = F.interpolate(head, size=(h, w), mode="bilinear", align_corners=False)
+        return logits.add_(conv1x1(x, self.pixel.weight, self.pixel.bias)).unflatten(0, (b, n))
+
+
+def conv1x1(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
+    """``F.conv2d(x, weight, bias)`` for a 1x1 ``weight (O, C, 1, 1)``: ``(B, C, H, W) -> (B, O, H, W)``, as one
+    batched matrix product. For so few channels PyTorch's CPU convolution is far slower (25x with two threads
+    for 13 -> 1 channels at 741x500: docs/fusion.md), and a sliced weight sends it down a slower path still.
+
+    Example:
+        >>> x, w, b = torch.rand(2, 5, 6, 7), torch.rand(3, 5, 1, 1), torch.rand(3)
+        >>> torch.allclose(conv1x1(x, w, b), F.conv2d(x, w, b), atol=1e-6)
+        True
+    """
+    batch, channels, h, w = x.shape
+    out_channels = weight.shape[0]
+    flat = x.reshape(batch, channels, h * w)
+    matrix = weight.reshape(1, out_channels, channels).expand(batch, -1, -1)
+    if bias is None:
+        return torch.bmm(matrix, flat).view(batch, out_channels, h, w)
+    return torch.baddbmm(bias.view(1, -1, 1).expand(batch, -1, h * w), matrix, flat).view(batch, out_channels, h, w)
 
 
 def half_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:

@@ -20,6 +20,7 @@ from mestereo.fusion.learned import (
     FEATURES,
     FusionNet,
     Residual,
+    conv1x1,
     fusion_features,
     half_linear,
     masked_softmax,
@@ -197,6 +198,11 @@ def test_network_equals_its_definition_op_by_op(h, w):
     weight, bias = torch.randn(3, 6, 1, 1, dtype=torch.float64), torch.randn(3, dtype=torch.float64)
     ref = F.conv2d(F.avg_pool2d(x.flatten(0, 1), 2, ceil_mode=True), weight, bias)
     assert torch.allclose(half_linear(x.flatten(0, 1), weight, bias), ref, atol=1e-12)
+    # the 1x1 convolutions as batched matrix products, also for a sliced (non-contiguous) weight
+    wide = torch.randn(4, 12, 1, 1, dtype=torch.float64)
+    flat = x.flatten(0, 1)
+    assert torch.allclose(conv1x1(flat, wide[:, 6:]), F.conv2d(flat, wide[:, 6:]), atol=1e-12)
+    assert torch.allclose(conv1x1(flat, weight, bias), F.conv2d(flat, weight, bias), atol=1e-12)
 
 
 def test_gradcheck_network():
