@@ -48,16 +48,13 @@ def scene_settings(cfg: DictConfig, index: int, exposures=None) -> dict:
     spacing = f.ev_spacings[(index // 2) % len(f.ev_spacings)]
     evs = torch.linspace(-spacing, spacing, n).tolist()  # the bracket spans +-spacing stops
     stops = f.lighting_stops[0] + (f.lighting_stops[1] - f.lighting_stops[0]) * ((index * 7) % 11) / 10
-    return {
-        "lighting": f.lightings[index % len(f.lightings)],
-        "stops": float(stops),
-        "response": f.responses[(index // 3) % len(f.responses)],
-        "evs": evs,
-    }
+    return dict(zip(CAPTURE_KEYS, (f.lightings[index % len(f.lightings)], float(stops),
+                                   f.responses[(index // 3) % len(f.responses)], evs)))
 
 
-# what the fit sets on every scene (and the capture in dataset.exposure); the other options are the user's
+# what the fit sets on every scene, and of its capture (dataset.exposure); the other options are the user's
 SCENE_KEYS = ("length", "height", "width", "seed")
+CAPTURE_KEYS = ("lighting", "stops", "response", "evs")
 
 
 def data_options(cfg: DictConfig) -> dict:
@@ -66,7 +63,7 @@ def data_options(cfg: DictConfig) -> dict:
     for key in ("_target_", *SCENE_KEYS):
         options.pop(key, None)
     exposure = options.pop("exposure", None) or {}
-    sensor = {k: v for k, v in exposure.items() if k not in ("condition", "keep_original", *scene_settings(cfg, 0))}
+    sensor = {k: v for k, v in exposure.items() if k not in ("condition", "keep_original", *CAPTURE_KEYS)}
     if sensor:
         options["exposure"] = sensor
     return {k: str(v) if isinstance(v, float) and not math.isfinite(v) else v for k, v in options.items()}
