@@ -18,6 +18,7 @@ from torch import nn
 
 from mestereo._checks import check_float, check_tensor
 from mestereo.fusion.boxfilter import box_mean
+from mestereo.fusion.masks import all_finite, finite
 from mestereo.fusion.measures import grey
 from mestereo.fusion.parameters import PositiveScalar, check_real
 
@@ -50,13 +51,6 @@ def _lerp_rows(values: torch.Tensor, left: torch.Tensor, right: torch.Tensor, t:
     return torch.gather(values, -1, left) * (1 - t) + torch.gather(values, -1, right) * t
 
 
-def _all_finite(x: torch.Tensor) -> bool:
-    """Whether ``x`` has no NaN or inf: an eager shortcut (one reduction); traced graphs take the general path."""
-    if torch.compiler.is_compiling() or x.is_meta:
-        return False
-    return bool(torch.isfinite(x.sum()))
-
-
 def lr_consistency(
     disparity: torch.Tensor, disparity_right: torch.Tensor, tau: float | torch.Tensor = 1.0
 ) -> torch.Tensor:
@@ -80,10 +74,10 @@ def lr_consistency(
     if shape != shape_r:
         raise ValueError(f"disparity {shape} and disparity_right {shape_r} must have the same shape")
     # maps without holes skip the masks (the same result: a mask of ones interpolates to ~1)
-    complete_l, complete_r = _all_finite(left), _all_finite(right)
-    valid_l = None if complete_l else left.isfinite()
+    complete_l, complete_r = all_finite(left), all_finite(right)
+    valid_l = None if complete_l else finite(left)
     left0 = left if complete_l else torch.where(valid_l, left, torch.zeros_like(left))
-    valid_r = None if complete_r else right.isfinite()
+    valid_r = None if complete_r else finite(right)
     right0 = right if complete_r else torch.where(valid_r, right, torch.zeros_like(right))
     columns = torch.arange(left.shape[-1], device=left.device, dtype=left.dtype)
     taps = _row_taps(columns - left0, left.shape[-1])
@@ -166,7 +160,7 @@ def valid_density(disparity: torch.Tensor, window: int = 7) -> torch.Tensor:
     flat, shape = _as_maps(disparity, "disparity")
     if window < 1 or window % 2 == 0:
         raise ValueError(f"window must be a positive odd integer, got {window!r}")
-    valid = flat.isfinite()
+    valid = finite(flat)
     density = box_mean(valid.to(flat.dtype), window, "replicate")
     return torch.where(valid, density, torch.zeros_like(density)).reshape(shape)
 

@@ -10,6 +10,7 @@ from torch import nn
 from mestereo._checks import check_float, check_range, check_same_sizes, check_shape, check_tensor
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
 from mestereo.fusion.holes import fill_across_exposures, fill_holes
+from mestereo.fusion.masks import all_finite, any_over, finite
 from mestereo.fusion.measures import _check_kernel, contrast_weight, well_exposedness
 from mestereo.fusion.parameters import PositiveScalar, check_real
 from mestereo.fusion.pyramid import pyramid_blend
@@ -38,17 +39,6 @@ def _check_inputs(
     check_range(images, "images")
     if needs_right and disparities_right is None:
         raise ValueError("disparities_right is needed: this fusion weights by left-right consistency")
-
-
-def _all_valid(disparities: torch.Tensor) -> bool:
-    """Whether no disparity is NaN: an eager-mode shortcut (one reduction); traced graphs take the general path.
-
-    A non-finite value makes the sum non-finite, so a finite sum proves every value finite. Meta tensors
-    have no values: the general path.
-    """
-    if torch.compiler.is_compiling() or disparities.is_meta:
-        return False
-    return bool(torch.isfinite(disparities.sum()))
 
 
 class DisparityFusion(nn.Module):
@@ -164,8 +154,8 @@ class DisparityFusion(nn.Module):
     ) -> torch.Tensor:
         """Normalised fusion weights ``(B, N, 1, H, W)``; 0 on invalid pixels, sum 1 over N."""
         _check_inputs(disparities, images, disparities_right, self.needs_right)
-        complete = _all_valid(disparities)
-        valid = None if complete else disparities.isfinite()
+        complete = all_finite(disparities)
+        valid = None if complete else finite(disparities)
         dt = disparities.dtype
         measures, exponents = [], []
         if not self.contrast.is_off:
@@ -188,7 +178,7 @@ class DisparityFusion(nn.Module):
             measures.append(valid_density(disparities, self.window))
             exponents.append(self.confidence.exponent(dt))
         if not measures:
-            weights = combine_weights([], [], valid=disparities.isfinite())
+            weights = combine_weights([], [], valid=finite(disparities))
         else:
             weights = combine_weights(measures, exponents, valid=valid)
         if self.fill and not torch.compiler.is_compiling():
@@ -208,7 +198,7 @@ class DisparityFusion(nn.Module):
     def _single(self, disparities: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
         # one exposure: nothing to weigh, its map is the result
         out = disparities[:, 0]
-        return self._fill(out, out.isfinite(), None, images) if self.fill else out
+        return self._fill(out, finite(out), None, images) if self.fill else out
 
     def blend(
         self, disparities: torch.Tensor, weights: torch.Tensor, images: torch.Tensor | None = None
@@ -221,13 +211,13 @@ class DisparityFusion(nn.Module):
         if self.method == "median":
             # as the pyramid blend: disparities are >= 0, a negative input fuses to 0
             fused = weighted_median(disparities, weights).clamp_min(0)
-            return self._fill(fused, fused.isfinite(), weights, images) if self.fill else fused
+            return self._fill(fused, finite(fused), weights, images) if self.fill else fused
         # the Laplacian blend can overshoot below 0 next to strong edges: disparities stay >= 0
-        if _all_valid(disparities):
+        if all_finite(disparities):
             return pyramid_blend(disparities, weights, self.levels).clamp_min(0)
-        valid = disparities.isfinite()
+        valid = finite(disparities)
         fused = pyramid_blend(fill_across_exposures(disparities, valid, weights), weights, self.levels).clamp_min(0)
-        any_valid = valid.any(1)
+        any_valid = any_over(valid, 1)
         if self.fill:
             return self._fill(fused, any_valid, weights, images)
         return torch.where(any_valid, fused, torch.full_like(fused, float("nan")))

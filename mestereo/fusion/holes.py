@@ -6,6 +6,7 @@ import math
 
 import torch
 
+from mestereo.fusion.masks import any_over, finite
 from mestereo.fusion.measures import grey
 from mestereo.fusion.pyramid import pyr_down, pyr_up
 
@@ -58,7 +59,7 @@ def fill_across_exposures(disparities: torch.Tensor, valid: torch.Tensor, weight
     w = torch.where(valid, weights, torch.zeros_like(weights))
     d = torch.where(valid, disparities, torch.zeros_like(disparities))
     total = w.sum(1, keepdim=True)
-    any_valid = valid.any(1, keepdim=True)
+    any_valid = any_over(valid, 1, keepdim=True)
     mean = (w * d).sum(1, keepdim=True) / torch.where(total > 0, total, torch.ones_like(total))
     # where the weights of the valid exposures are all zero, fall back to their plain mean
     count = valid.sum(1, keepdim=True).to(d.dtype)
@@ -195,7 +196,7 @@ def fused_confidence(
     """
     if not tolerance > 0:
         raise ValueError(f"tolerance must be positive, got {tolerance!r}")
-    valid = disparities.isfinite() & fused[:, None].isfinite()
+    valid = finite(disparities) & finite(fused)[:, None]
     err = torch.where(valid, disparities - fused[:, None], torch.zeros_like(disparities))
     agree = torch.exp(-0.5 * (err / tolerance).square())
     w = torch.where(valid, weights.to(disparities.dtype), torch.zeros_like(disparities))

@@ -29,8 +29,9 @@ from safetensors.torch import load_file
 from torch import nn
 
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
-from mestereo.fusion.disparity_fusion import _all_valid, _check_inputs
+from mestereo.fusion.disparity_fusion import _check_inputs
 from mestereo.fusion.holes import fill_across_exposures, fill_holes
+from mestereo.fusion.masks import all_finite, any_over, finite
 from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
 from mestereo.fusion.parameters import check_real
 from mestereo.fusion.weights import weighted_median
@@ -96,8 +97,8 @@ def fusion_features(
     _check_inputs(disparities, images, disparities_right)
     dt = disparities.dtype
     images = images.to(dt)
-    complete = _all_valid(disparities)
-    valid = disparities.isfinite()
+    complete = all_finite(disparities)
+    valid = finite(disparities)
     filled = disparities
     if not complete:
         filled = fill_across_exposures(disparities, valid, torch.ones_like(disparities))
@@ -136,11 +137,15 @@ class SetContext(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         b, n, c = x.shape[:3]
         # the 1x1 convolution of the concatenation, split by its input blocks: the pooled terms are computed
-        # once per stack and broadcast over the exposures (no concatenated copy)
+        # once per stack and broadcast over the exposures (no concatenated copy); the bias and the mean's 1 / N
+        # go to the pooled terms, which are N times smaller than the exposures' own
         w = self.mix.weight
-        own = conv1x1(x.flatten(0, 1), w[:, :c], self.mix.bias).unflatten(0, (b, n))
-        pooled = conv1x1(x.mean(1), w[:, c : 2 * c]) + conv1x1(x.amax(1), w[:, 2 * c :])
-        return x + own.add_(pooled[:, None]).relu_()
+        own = conv1x1(x.flatten(0, 1), w[:, :c]).unflatten(0, (b, n))
+        pooled = conv1x1(x.sum(1), w[:, c : 2 * c] / n, self.mix.bias).add_(conv1x1(x.amax(1), w[:, 2 * c :]))
+        mixed = own.add_(pooled[:, None]).relu_()
+        if torch.is_grad_enabled():
+            return x + mixed
+        return mixed.add_(x)  # inference: no autograd needs ``mixed`` kept apart, so the sum reuses its buffer
 
 
 class FusionNet(nn.Module):
@@ -178,14 +183,17 @@ class FusionNet(nn.Module):
         s2 = self.context2(s2.unflatten(0, (b, n))).flatten(0, 1)
         # the 1x1 convolution of [s1, upsampled s2], split by its input blocks (no concatenated copy); the
         # bilinear upsampling commutes with it, so s2's block runs at 1/4 and its narrower result is upsampled
+        # bilinear weights sum to 1, so a bias added before an upsampling is the same bias after it: both
+        # biases join the smaller map
         c1 = s1.shape[1]
         up = self.up.weight
-        u = F.interpolate(conv1x1(s2, up[:, c1:]), size=s1.shape[-2:], mode="bilinear", align_corners=False)
-        u = u.add_(conv1x1(s1, up[:, :c1], self.up.bias)).relu_()
+        u = conv1x1(s2, up[:, c1:], self.up.bias)
+        u = F.interpolate(u, size=s1.shape[-2:], mode="bilinear", align_corners=False)
+        u = u.add_(conv1x1(s1, up[:, :c1])).relu_()
         u = self.context3(u.unflatten(0, (b, n))).flatten(0, 1)
-        head = conv1x1(u, self.head.weight, self.head.bias)
+        head = conv1x1(u, self.head.weight, self.head.bias + self.pixel.bias)
         logits = F.interpolate(head, size=(h, w), mode="bilinear", align_corners=False)
-        return logits.add_(conv1x1(x, self.pixel.weight, self.pixel.bias)).unflatten(0, (b, n))
+        return logits.add_(conv1x1(x, self.pixel.weight)).unflatten(0, (b, n))
 
 
 def conv1x1(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None = None) -> torch.Tensor:
@@ -211,8 +219,8 @@ def half_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None
     """A 1x1 convolution of the 2x2 means of ``x``: ``(B, C, H, W) -> (B, C', ceil(H/2), ceil(W/2))``.
 
     Equal to ``F.conv2d(F.avg_pool2d(x, 2, ceil_mode=True), weight, bias)`` (the last row or column of an
-    odd size averages what it has), in one pass over ``x``: a 2x2 convolution of stride 2 with the 1x1
-    weights spread over the window, and the odd last row or column on its own.
+    odd size averages what it has): the 2x2 sums as two strided additions, the 1/4 folded into the weight.
+    PyTorch's CPU pooling and a strided convolution each take several times as long for few channels.
 
     Example:
         >>> x, w = torch.rand(2, 5, 7, 9), torch.rand(4, 5, 1, 1)
@@ -220,17 +228,30 @@ def half_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None
         >>> torch.allclose(half_linear(x, w), ref, atol=1e-6)
         True
     """
+    return conv1x1(_sums_2x2(x), weight / 4, bias)
+
+
+def _sums_2x2(x: torch.Tensor) -> torch.Tensor:
+    """Four times the 2x2 means of ``(..., H, W)``: ``(..., ceil(H/2), ceil(W/2))``; an odd last row or column
+    counts twice (its window holds half the pixels), an odd corner four times."""
     h, w = x.shape[-2:]
-    if h < 2 or w < 2:
-        return F.conv2d(F.avg_pool2d(x, 2, ceil_mode=True), weight, bias)
-    out = F.conv2d(x, weight.expand(-1, -1, 2, 2) / 4, bias, stride=2)  # drops an odd last row / column
-    if w % 2:  # the last column: means of its row pairs (and its own last pixel for an odd height)
-        column = F.avg_pool2d(x[..., -1:], (2, 1), ceil_mode=True)
-        out = torch.cat([out, F.conv2d(column[..., : h // 2, :], weight, bias)], -1)
-    if h % 2:  # the last row: means of its column pairs, the corner pixel alone
-        row = F.avg_pool2d(x[..., -1:, :], (1, 2), ceil_mode=True)
-        out = torch.cat([out, F.conv2d(row, weight, bias)], -2)
-    return out
+    rows = x.new_empty(*x.shape[:-2], (h + 1) // 2, w)
+    _add_into(rows[..., : h // 2, :], x[..., 0 : h - 1 : 2, :], x[..., 1::2, :])
+    if h % 2:
+        _add_into(rows[..., -1, :], x[..., -1, :], x[..., -1, :])
+    sums = x.new_empty(*rows.shape[:-1], (w + 1) // 2)
+    _add_into(sums[..., : w // 2], rows[..., 0 : w - 1 : 2], rows[..., 1::2])
+    if w % 2:
+        _add_into(sums[..., -1], rows[..., -1], rows[..., -1])
+    return sums
+
+
+def _add_into(out: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> None:
+    """``out[...] = a + b``, written straight into ``out`` where no gradient is recorded (``out=`` has none)."""
+    if torch.is_grad_enabled() and (a.requires_grad or b.requires_grad):
+        out.copy_(a + b)
+    else:
+        torch.add(a, b, out=out)
 
 
 def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
@@ -242,10 +263,9 @@ def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         >>> w.flatten()
         tensor([0.5000, 0.0000, 0.5000])
     """
-    # a pixel without any valid exposure keeps its logits unmasked: 1 / N after the softmax
-    masked = logits.masked_fill(~(valid | ~valid.any(1, keepdim=True)), float("-inf"))
-    w = masked.softmax(1)
-    return torch.where(valid.any(1, keepdim=True), w, torch.full_like(w, 1.0 / logits.shape[1]))
+    # a pixel without any valid exposure gets equal logits (0): 1 / N after the softmax
+    masked = logits.masked_fill(~valid, float("-inf")).masked_fill_(~any_over(valid, 1, keepdim=True), 0.0)
+    return masked.softmax(1)
 
 
 def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
@@ -257,12 +277,11 @@ def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Ten
         >>> weighted_mean(d, torch.tensor([0.5, 0.0, 0.5]).view(1, 3, 1, 1, 1)).item()
         4.0
     """
-    valid = disparities.isfinite()
-    w = torch.where(valid, weights, torch.zeros_like(weights))
+    valid = finite(disparities)
+    w = weights.masked_fill(~valid, 0.0)
     total = w.sum(1)
-    d = torch.where(valid, disparities, torch.zeros_like(disparities))
-    fused = (w * d).sum(1) / torch.where(total > 0, total, torch.ones_like(total))
-    return torch.where(valid.any(1), fused, torch.full_like(fused, float("nan")))
+    fused = (w * disparities.nan_to_num(0.0, 0.0, 0.0)).sum(1) / total.masked_fill(total <= 0, 1.0)
+    return fused.masked_fill(~any_over(valid, 1), float("nan"))
 
 
 class Residual(nn.Module):
@@ -283,9 +302,9 @@ class Residual(nn.Module):
 
     def forward(self, disparities: torch.Tensor, weights: torch.Tensor, fused: torch.Tensor) -> torch.Tensor:
         med = stack_median(disparities)[:, 0].to(fused.dtype)
-        known = fused.isfinite()
+        known = finite(fused)
         base = torch.where(known, fused, torch.zeros_like(fused))
-        valid = disparities.isfinite()
+        valid = finite(disparities)
         d = torch.where(valid, disparities, base[:, None].expand_as(disparities))
         spread = (weights * torch.tanh((d - base[:, None]).abs() / 2)).sum(1)
         x = torch.cat([(base / med - 1).clamp(-4, 4), spread, weights.amax(1)], 1)
@@ -404,14 +423,14 @@ class LearnedFusion(nn.Module):
         self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None
     ) -> torch.Tensor:
         """Normalised fusion weights ``(B, N, 1, H, W)``; 0 on invalid pixels, sum 1 over N."""
-        w = masked_softmax(self.logits(disparities, images, disparities_right), disparities.isfinite())
+        w = masked_softmax(self.logits(disparities, images, disparities_right), finite(disparities))
         if self.fill and not torch.compiler.is_compiling():
             # the guide of the edge-aware fill, for the blend of exactly these weights
             self._guide = (weakref.ref(w), images.detach())
         return w
 
     def _fill(self, fused: torch.Tensor, weights: torch.Tensor | None, images: torch.Tensor | None) -> torch.Tensor:
-        known = fused.isfinite()
+        known = finite(fused)
         if not torch.compiler.is_compiling() and (fused.is_meta or bool(known.all())):
             return fused  # nothing to fill (or no values to look at)
         if images is None and self._guide is not None and weights is not None and self._guide[0]() is weights:

@@ -93,14 +93,18 @@ def _reflect101_index(n: int, pad: int, device: torch.device) -> torch.Tensor:
     return torch.where(i >= n, period - i, i)
 
 
-def _up_pairs_into(out: torch.Tensor, prev: torch.Tensor, cur: torch.Tensor, nxt: torch.Tensor, dim: int) -> None:
-    """Write ``even = prev + 6 cur + next`` and ``odd = 4 (cur + next)`` interleaved along ``dim`` of ``out``.
+def _up_pairs_into(
+    out: torch.Tensor, prev: torch.Tensor, cur: torch.Tensor, nxt: torch.Tensor, dim: int, scale: float = 1.0
+) -> None:
+    """Write ``even = prev + 6 cur + next`` and ``odd = 4 (cur + next)``, times ``scale``, interleaved along ``dim``.
 
     Slice assignments into one buffer: an interleaving ``stack`` or a padding ``cat`` along the last
-    dimension costs more than the arithmetic on a CPU. The values are unscaled.
+    dimension costs more than the arithmetic on a CPU.
     """
     even = torch.add(prev, nxt).add_(cur, alpha=6.0)
-    odd = torch.add(cur, nxt).mul_(4.0)
+    if scale != 1.0:
+        even.mul_(scale)
+    odd = torch.add(cur, nxt).mul_(4.0 * scale)
     index_even = [slice(None)] * out.ndim
     index_odd = [slice(None)] * out.ndim
     index_even[dim], index_odd[dim] = slice(0, None, 2), slice(1, None, 2)
@@ -134,16 +138,18 @@ def pyr_up(x: torch.Tensor, size: tuple[int, int] | None = None) -> torch.Tensor
     if oh not in (2 * h, 2 * h - 1) or ow not in (2 * w, 2 * w - 1):
         raise ValueError(f"pyr_up size must be (2H or 2H-1, 2W or 2W-1) for input {h} x {w}, got {(oh, ow)}")
     lead = x.shape[:-2]
-    p = torch.cat([x[..., 1:2, :] if h > 1 else x[..., :1, :], x, x[..., -1:, :]], dim=-2)
-    # the vertical pass writes into a buffer with a spare column at each side: the horizontal border
-    v = x.new_empty(*lead, 2 * h, w + 2)
-    _up_pairs_into(v[..., 1:-1], p[..., :-2, :], p[..., 1:-1, :], p[..., 2:, :], dim=-2)
-    v = v[..., :oh, :]
-    v[..., :1] = v[..., 2:3] if w > 1 else v[..., 1:2]
-    v[..., -1:] = v[..., -2:-1]
-    out = x.new_empty(*lead, oh, 2 * w)
-    _up_pairs_into(out, v[..., :-2], v[..., 1:-1], v[..., 2:], dim=-1)
-    return out[..., :ow].mul_(1.0 / 64.0)
+    # horizontal pass first: its interleaving writes (strided along the last dimension, the slow kind) then
+    # cover half the output, and the vertical pass writes whole rows. The 1/64 (a power of two: exact) is
+    # applied on the small image. The buffer has a spare row at each side for the vertical border.
+    p = torch.cat([x[..., 1:2] if w > 1 else x[..., :1], x, x[..., -1:]], dim=-1)
+    v = x.new_empty(*lead, h + 2, 2 * w)
+    _up_pairs_into(v[..., 1:-1, :], p[..., :-2], p[..., 1:-1], p[..., 2:], dim=-1, scale=1.0 / 64.0)
+    v = v[..., :ow]
+    v[..., :1, :] = v[..., 2:3, :] if h > 1 else v[..., 1:2, :]
+    v[..., -1:, :] = v[..., -2:-1, :]
+    out = x.new_empty(*lead, 2 * h, ow)
+    _up_pairs_into(out, v[..., :-2, :], v[..., 1:-1, :], v[..., 2:, :], dim=-2)
+    return out[..., :oh, :]
 
 
 def gaussian_pyramid(x: torch.Tensor, levels: int | None = None) -> list[torch.Tensor]:
