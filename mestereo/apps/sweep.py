@@ -1,10 +1,12 @@
 """One table from a multirun of ``mestereo evaluate``: each job's summary, side by side.
 
-Every job of ``mestereo evaluate -m ...`` writes ``summary.csv`` into its folder; at the end of the
-multirun :class:`CollectSweep` (a Hydra callback, set in ``conf/evaluate.yaml``) calls
-:func:`collect`, which writes ``comparison.csv`` (every job's rows, with a ``run`` column) and
-``comparison.md`` into the sweep folder. ``mestereo evaluate collect=<sweep folder>`` does the same
-for a finished (or interrupted) sweep.
+Every job of ``mestereo evaluate -m ...`` writes ``summary.csv`` into its folder (scenes with ground
+truth) or ``agreement.csv`` (scenes without, scored by agreement with SGBM); at the end of the multirun
+:class:`CollectSweep` (a Hydra callback, set in ``conf/evaluate.yaml``) calls :func:`collect`, which
+writes ``comparison.csv`` (every job's rows, with a ``run`` column) and ``comparison.md`` into the sweep
+folder, and for agreement jobs ``agreement_comparison.csv`` (every job's scenes) and
+``agreement_comparison.md`` (one line per job: mean and worst agreement). ``mestereo evaluate
+collect=<sweep folder>`` does the same for a finished (or interrupted) sweep.
 """
 
 from __future__ import annotations
@@ -18,16 +20,21 @@ from omegaconf import DictConfig, OmegaConf
 
 from mestereo.errors import UserError
 from mestereo.evaluation.tables import (
+    AGREEMENT_COLUMNS,
+    AGREEMENT_METRICS,
     METRIC_COLUMNS,
     SHARE,
     SUMMARY_COLUMNS,
+    as_float,
     markdown_table,
+    number,
     read_csv,
     results_markdown,
     write_csv,
 )
 
 SUMMARY = "summary.csv"
+AGREEMENT = "agreement.csv"
 
 
 def job_overrides(job: Path) -> list[str]:
@@ -48,9 +55,10 @@ def job_labels(jobs: Sequence[Path]) -> tuple[list[str], list[str]]:
     return labels, shared
 
 
-def job_folders(sweep: Path) -> list[Path]:
-    """The sweep's job folders that hold a summary, in job order (numeric folder names sort as numbers)."""
-    jobs = [p.parent for p in sweep.rglob(SUMMARY) if p.parent != sweep]
+def job_folders(sweep: Path, results: str = SUMMARY) -> list[Path]:
+    """The sweep's job folders that hold ``results`` (a summary, or agreement rows), in job order (numeric
+    folder names sort as numbers)."""
+    jobs = [p.parent for p in sweep.rglob(results) if p.parent != sweep]
     key = lambda p: [(0, int(s), "") if s.isdigit() else (1, 0, s) for s in p.relative_to(sweep).parts]  # noqa: E731
     return sorted(jobs, key=key)
 
@@ -114,13 +122,17 @@ def pivot_markdown(jobs: Sequence[Path], rows_by_job: Sequence[Sequence[Mapping[
 
 
 def collect(sweep_dir: str | Path) -> Path:
-    """Write ``comparison.csv`` and ``comparison.md`` into ``sweep_dir``; returns the Markdown file."""
+    """Write ``comparison.csv`` and ``comparison.md`` into ``sweep_dir`` (and the agreement comparison, for
+    jobs without ground truth); returns the Markdown file (the agreement one when no job has ground truth)."""
     sweep = Path(sweep_dir).resolve()
     if not sweep.is_dir():
         raise UserError(f"{sweep}: no such folder (collect= takes the folder of an evaluate multirun)")
     jobs = job_folders(sweep)
+    agreement = collect_agreement(sweep)
     if not jobs:
-        raise UserError(f"{sweep}: no finished mestereo evaluate job in it (no */{SUMMARY})")
+        if agreement is None:
+            raise UserError(f"{sweep}: no finished mestereo evaluate job in it (no */{SUMMARY} or */{AGREEMENT})")
+        return agreement
     labels, shared = job_labels(jobs)
     rows = [
         {"run": label, **row}
@@ -128,16 +140,48 @@ def collect(sweep_dir: str | Path) -> Path:
         for row in read_csv(job / SUMMARY)
     ]
     write_csv(sweep / "comparison.csv", rows, ["run", *SUMMARY_COLUMNS])
-    runs = "; ".join(f"`{job.relative_to(sweep)}`: {label}" for job, label in zip(jobs, labels, strict=True))
-    title = f"# mestereo evaluate: {len(jobs)} runs compared\n\nRuns: {runs}."
-    if shared:
-        title += f" Shared by every run: {', '.join(shared)}."
     path = sweep / "comparison.md"
-    path.write_text(f"{title}\n\n{results_markdown(comparison_rows(rows), label='label')}\n")
+    table = results_markdown(comparison_rows(rows), label="label")
+    path.write_text(f"{_title(sweep, jobs, labels, shared)}\n\n{table}\n")
     pivot = pivot_markdown(jobs, [read_csv(job / SUMMARY) for job in jobs])
     if pivot is not None:
         (sweep / "comparison_bad2.md").write_text(f"# bad-2 and share of oracle gain\n\n{pivot}")
     return path
+
+
+def collect_agreement(sweep: Path) -> Path | None:
+    """For the jobs without ground truth: ``agreement_comparison.csv`` (every job's scene rows, with a ``run``
+    column) and ``agreement_comparison.md`` (per job: the mean over its scenes, and its worst scene's
+    agree-2). Returns the Markdown file, or ``None`` when no job scored by agreement."""
+    jobs = job_folders(sweep, AGREEMENT)
+    if not jobs:
+        return None
+    labels, shared = job_labels(jobs)
+    per_job = [read_csv(job / AGREEMENT) for job in jobs]
+    write_csv(sweep / "agreement_comparison.csv",
+              [{"run": label, **row} for label, rows in zip(labels, per_job, strict=True) for row in rows],
+              ["run", *AGREEMENT_COLUMNS])
+    header = ["Run", "scenes", *(f"{m.title} (mean) ↑" for m in AGREEMENT_METRICS), "worst scene", "its agree-2 ↑"]
+    lines = []
+    for label, rows in zip(labels, per_job, strict=True):
+        if rows:
+            worst = min(rows, key=lambda r: as_float(r["agree2"]))
+            means = [number(sum(as_float(r[m.key]) for r in rows) / len(rows)) for m in AGREEMENT_METRICS]
+            lines.append([label, str(len(rows)), *means, worst["scene"], number(as_float(worst["agree2"]))])
+    table = markdown_table(header, lines)
+    note = ("Mean over each run's scenes of the agreement with SGBM's left-right consistent pixels (no ground "
+            "truth; agree-2: within 2 px), and the run's worst scene.")
+    path = sweep / "agreement_comparison.md"
+    path.write_text(f"{_title(sweep, jobs, labels, shared)}\n\n{note}\n\n{table}\n")
+    return path
+
+
+def _title(sweep: Path, jobs: Sequence[Path], labels: Sequence[str], shared: Sequence[str]) -> str:
+    runs = "; ".join(f"`{job.relative_to(sweep)}`: {label}" for job, label in zip(jobs, labels, strict=True))
+    title = f"# mestereo evaluate: {len(jobs)} runs compared\n\nRuns: {runs}."
+    if shared:
+        title += f" Shared by every run: {', '.join(shared)}."
+    return title
 
 
 class CollectSweep(Callback):
@@ -146,5 +190,9 @@ class CollectSweep(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         if config.get("collect"):
             return
-        path = collect(config.hydra.sweep.dir)
+        sweep = Path(config.hydra.sweep.dir)
+        path = collect(sweep)
         print(f"\n{path.read_text()}\nwrote {path} and {path.with_suffix('.csv')}")
+        agreement = sweep.resolve() / "agreement_comparison.md"
+        if path != agreement and agreement.is_file():
+            print(f"\n{agreement.read_text()}\nwrote {agreement} and {agreement.with_suffix('.csv')}")

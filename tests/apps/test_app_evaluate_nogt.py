@@ -100,3 +100,18 @@ def test_left_image_is_the_pair_itself(agreed, oakd):
     written = skio.imread(out / "scenes" / "001-bike" / "left.png")
     expected = skio.imread(oakd / "bike_left.png")
     assert all(np.array_equal(written[..., c], expected) for c in range(3))
+
+
+def test_a_multirun_without_ground_truth_gives_one_agreement_table(oakd, tmp_path):
+    sweep = tmp_path / "sweep"
+    run = run_app("evaluate", "-m", "data=oakd", f"data.root={oakd}", "backend=sgbm", "backend.wls=false,true",
+                  "fusion=fixed", "evaluate.pictures=false", f"hydra.sweep.dir={sweep}")
+    assert run.code == 0, run.err
+    assert "no finished mestereo evaluate job" not in run.err
+    rows = read_csv(sweep / "agreement_comparison.csv")
+    assert [(r["run"], r["scene"]) for r in rows] == [(f"backend.wls={w}", s) for w in ("False", "True")
+                                                      for s in ("bike", "crop")]
+    plain = [r for r in rows if r["run"] == "backend.wls=False"]
+    assert all(float(r["agree2"]) == 1.0 for r in plain)  # SGBM agrees with itself on its consistent pixels
+    table = (sweep / "agreement_comparison.md").read_text()
+    assert "| backend.wls=False | 2 | 1.000 |" in table and f"wrote {sweep / 'agreement_comparison.md'}" in run.out
