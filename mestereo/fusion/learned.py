@@ -182,9 +182,9 @@ class FusionNet(nn.Module):
         s2 = F.relu(self.body(s2))
         s2 = self.context2(s2.unflatten(0, (b, n))).flatten(0, 1)
         # the 1x1 convolution of [s1, upsampled s2], split by its input blocks (no concatenated copy); the
-        # bilinear upsampling commutes with it, so s2's block runs at 1/4 and its narrower result is upsampled
-        # bilinear weights sum to 1, so a bias added before an upsampling is the same bias after it: both
-        # biases join the smaller map
+        # bilinear upsampling commutes with it, so s2's block runs at 1/4 and its narrower result is upsampled.
+        # Bilinear weights sum to 1, so a bias added before an upsampling is the same after it: the up and
+        # pixel biases join the smaller maps
         c1 = s1.shape[1]
         up = self.up.weight
         u = conv1x1(s2, up[:, c1:], self.up.bias)
