@@ -45,7 +45,7 @@ from mestereo.apps.io import (
     write_agreement_pictures,
     write_scene_pictures,
 )
-from mestereo.apps.sweep import collect
+from mestereo.apps.sweep import AGREEMENT, SUMMARY, collect
 from mestereo.config import config_dir
 from mestereo.errors import UserError, user_input
 from mestereo.evaluation.scene import build_method, build_reference, is_reference, run_reference, run_scene
@@ -121,7 +121,7 @@ def agreement_summary(rows: list[dict[str, object]]) -> str:
 
 
 #: The CSV files of one scene's rows, and their columns.
-LOGS = {"scenes.csv": SCENE_COLUMNS, "agreement.csv": AGREEMENT_COLUMNS}
+LOGS = {"scenes.csv": SCENE_COLUMNS, AGREEMENT: AGREEMENT_COLUMNS}
 
 
 def finished_rows(path: Path, columns: Sequence[str]) -> list[dict[str, object]]:
@@ -219,7 +219,7 @@ def evaluate_scene(
     sgbm = run_reference(reference, item, cfg.device)
     consistent = consistent_reference(sgbm["left"], sgbm["right"])
     row = agreement_row(result, consistent)
-    logs.write("agreement.csv", AGREEMENT_COLUMNS, [row])
+    logs.write(AGREEMENT, AGREEMENT_COLUMNS, [row])
     if cfg.evaluate.pictures:
         write_agreement_pictures(folder, result, consistent)
     return [], [row]
@@ -262,7 +262,7 @@ def run(cfg: DictConfig) -> Path:
     parts = [title()]
     if rows:
         summary = summarize(rows)
-        write_csv(out / "summary.csv", summary, SUMMARY_COLUMNS)
+        write_csv(out / SUMMARY, summary, SUMMARY_COLUMNS)
         parts.append(summary_markdown(rows, summary, len({r["scene"] for r in rows})))
     if agreement:
         parts.append(agreement_summary(agreement))

@@ -35,6 +35,8 @@ from mestereo.evaluation.tables import (
 
 SUMMARY = "summary.csv"
 AGREEMENT = "agreement.csv"
+#: The agreement comparison of a sweep, ``.md`` and ``.csv``.
+AGREEMENT_COMPARISON = "agreement_comparison"
 
 
 def job_overrides(job: Path) -> list[str]:
@@ -158,7 +160,7 @@ def collect_agreement(sweep: Path) -> Path | None:
         return None
     labels, shared = job_labels(jobs)
     per_job = [read_csv(job / AGREEMENT) for job in jobs]
-    write_csv(sweep / "agreement_comparison.csv",
+    write_csv(sweep / f"{AGREEMENT_COMPARISON}.csv",
               [{"run": label, **row} for label, rows in zip(labels, per_job, strict=True) for row in rows],
               ["run", *AGREEMENT_COLUMNS])
     header = ["Run", "scenes", *(f"{m.title} (mean) ↑" for m in AGREEMENT_METRICS), "worst scene", "its agree-2 ↑"]
@@ -171,7 +173,7 @@ def collect_agreement(sweep: Path) -> Path | None:
     table = markdown_table(header, lines)
     note = ("Mean over each run's scenes of the agreement with SGBM's left-right consistent pixels (no ground "
             "truth; agree-2: within 2 px), and the run's worst scene.")
-    path = sweep / "agreement_comparison.md"
+    path = sweep / f"{AGREEMENT_COMPARISON}.md"
     path.write_text(f"{_title(sweep, jobs, labels, shared)}\n\n{note}\n\n{table}\n")
     return path
 
@@ -193,6 +195,6 @@ class CollectSweep(Callback):
         sweep = Path(config.hydra.sweep.dir)
         path = collect(sweep)
         print(f"\n{path.read_text()}\nwrote {path} and {path.with_suffix('.csv')}")
-        agreement = sweep.resolve() / "agreement_comparison.md"
+        agreement = sweep.resolve() / f"{AGREEMENT_COMPARISON}.md"
         if path != agreement and agreement.is_file():
             print(f"\n{agreement.read_text()}\nwrote {agreement} and {agreement.with_suffix('.csv')}")
