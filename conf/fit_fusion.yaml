@@ -46,5 +46,7 @@ learned:
   epe_weight: 0.05
   objectives: [mixture, oracle_ce]    # each fitted from the same start; the best on the held-out scenes is kept
   methods: [median, mean]
+  init: null             # start the network from these weights (a shipped name or a file; steps=0: keep them)
+  residual_steps: 0       # > 0: then fit the optional residual on the chosen network (whole scenes), kept if it wins
   name: learned_fusion_sgbm   # file name of the weights (<name>.safetensors and <name>.json)
   weights_path: null     # also copy the weights (and their JSON) here, e.g. mestereo/weights/learned_fusion_sgbm.safetensors

@@ -32,7 +32,14 @@ from mestereo.data import ProceduralStereo
 from mestereo.errors import UserError
 from mestereo.evaluation.tables import write_csv
 from mestereo.fusion.disparity_fusion import DisparityFusion
-from mestereo.fusion.fit import FusionSample, fit_fusion, fit_learned_fusion, fusion_error, learned_samples
+from mestereo.fusion.fit import (
+    FusionSample,
+    fit_fusion,
+    fit_learned_fusion,
+    fit_residual,
+    fusion_error,
+    learned_samples,
+)
 from mestereo.pipeline import StereoFusionPipeline
 
 EXPONENTS = ("contrast", "exposure", "consistency", "snr", "confidence")
@@ -150,16 +157,16 @@ def is_learned(cfg: DictConfig) -> bool:
     return str(cfg.fusion.get("_target_", "")).endswith("LearnedFusion")
 
 
-def learned_preset(cfg: DictConfig, method: str, name: str) -> DictConfig:
-    """The fitted learned fusion (weights ``name``, blend ``method``, the rest from ``cfg.fusion``) as a config
-    of the ``fusion`` group."""
+def learned_preset(cfg: DictConfig, method: str, name: str, residual: bool = False) -> DictConfig:
+    """The fitted learned fusion (weights ``name``, blend ``method``, with or without its fitted ``residual``, the
+    rest from ``cfg.fusion``) as a config of the ``fusion`` group."""
     f = cfg.fusion
     return OmegaConf.create({
         "_target_": "mestereo.fusion.learned.LearnedFusion",
         "weights": name,
         "consistency": bool(f.consistency),
         "method": method,
-        "residual": False,
+        "residual": bool(residual),
         "channels": [int(c) for c in f.channels],
         "window": int(f.window),
         "response": f.response,
@@ -179,6 +186,9 @@ def write_preset(text: str, out: Path, name: str, preset_path: str | None) -> No
 
 def run_learned(cfg: DictConfig) -> torch.nn.Module:
     """Fit a :class:`~mestereo.fusion.learned.LearnedFusion`'s network on procedural scenes; returns the best."""
+    if cfg.fusion.get("residual"):
+        raise UserError("fit_fusion fits the network first, then its residual when learned.residual_steps > 0 "
+                        "(kept only if it wins on the held-out scenes): leave fusion.residual false")
     torch.manual_seed(cfg.seed)
     lc = cfg.learned
     start = time.perf_counter()
@@ -198,6 +208,11 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
     for objective in lc.objectives:
         torch.manual_seed(cfg.seed)
         fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base})
+        if lc.init:
+            try:
+                fusion.load(lc.init)
+            except (FileNotFoundError, ValueError) as error:
+                raise UserError(f"learned.init={lc.init}: {error}") from error
         bar = tqdm(total=lc.steps, desc=f"fitting the learned fusion ({objective})", unit="step")
 
         def step(i: int, loss: float, objective=objective, bar=bar) -> None:
@@ -221,12 +236,35 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
         # what is measured is on disk as it comes
         (out / "scores.json").write_text(json.dumps(scores, indent=2) + "\n")
     objective, method = best_label.split()
+    residual = False
+    if lc.residual_steps:
+        fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base, "residual": True})
+        fusion.load_state_dict(best, strict=False)  # the chosen network; the residual starts at 0
+        fusion.method = method
+        bar = tqdm(total=lc.residual_steps, desc="fitting the residual", unit="step")
+
+        def step(i: int, loss: float, bar=bar) -> None:
+            curve.append({"objective": "residual", "step": i, "loss": loss})
+            bar.set_postfix(loss=f"{loss:.4f}")
+            bar.update()
+
+        fit_residual(fusion, prepared, lc.residual_steps, lc.lr, lc.batch, cfg.fit.threshold, lc.temperature,
+                     lc.epe_weight, cfg.seed, step)
+        bar.close()
+        write_csv(out / "fit_curve.csv", curve, ["objective", "step", "loss"])
+        label = f"{best_label} + residual"
+        scores[label] = fusion_error(fusion, held_out, cfg.fit.threshold)
+        print(f"{label}: held-out bad-{cfg.fit.threshold:g} {scores[label]:.4f}", flush=True)
+        (out / "scores.json").write_text(json.dumps(scores, indent=2) + "\n")
+        if scores[label] < best_score:
+            residual, best_score, best_label = True, scores[label], label
+            best = {k: v.detach().clone() for k, v in fusion.state_dict().items()}
     command = "mestereo fit_fusion " + " ".join(a for a in sys.argv[1:] if not a.startswith("hydra."))
     name = str(lc.name)
     weights = out / f"{name}.safetensors"
     save_file(best, str(weights))
     info = {
-        "learned_fusion": {**base, "method": method, "fill": True},
+        "learned_fusion": {**base, "method": method, "residual": residual, "fill": True},
         "command": command.strip(),
         "objective": objective,
         "backend": OmegaConf.to_container(cfg.backend, resolve=True),
@@ -244,7 +282,8 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
             "exposures": list(lc.exposures),
         },
         "fit": {k: OmegaConf.to_container(lc, resolve=True)[k] for k in ("steps", "lr", "batch", "crop", "temperature",
-                                                                        "epe_weight", "objectives", "methods")},
+                                                                        "epe_weight", "objectives", "methods",
+                                                                        "init", "residual_steps")},
         "scores": {"metric": f"bad-{cfg.fit.threshold:g} on the held-out procedural scenes, holes count as bad",
                    **{k: round(v, 5) for k, v in scores.items()}},
         "chosen": best_label,
@@ -253,7 +292,8 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
         "machine": f"{platform.machine()}, {torch.get_num_threads()} torch thread(s), torch {torch.__version__}",
     }
     (out / f"{name}.json").write_text(json.dumps(info, indent=2) + "\n")
-    text = preset_text(preset_header(LEARNED_ABOUT, command.strip(), scores), learned_preset(cfg, method, name))
+    preset = learned_preset(cfg, method, name, residual)
+    text = preset_text(preset_header(LEARNED_ABOUT, command.strip(), scores), preset)
     if lc.weights_path:
         target = Path(lc.weights_path)
         target.write_bytes(weights.read_bytes())
@@ -262,6 +302,7 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
     print(text)
     print(f"mestereo fit_fusion: chose {best_label} (held-out bad-{cfg.fit.threshold:g} {best_score:.4f}); "
           f"wrote {weights}")
+    fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base, "residual": residual})
     fusion.load_state_dict(best)
     fusion.method = method
     return fusion

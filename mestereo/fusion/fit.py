@@ -249,3 +249,66 @@ def fit_learned_fusion(
             on_step(step, total)
     fusion.eval()
     return history
+
+
+def fit_residual(
+    fusion: nn.Module,
+    samples: Sequence[LearnedSample],
+    steps: int = 300,
+    lr: float = 3e-3,
+    batch: int = 8,
+    threshold: float = 2.0,
+    temperature: float = 0.5,
+    epe_weight: float = 0.05,
+    seed: int = 0,
+    on_step: Callable[[int, float], None] | None = None,
+) -> list[float]:
+    """Fit the :class:`~mestereo.fusion.learned.Residual` of a :class:`~mestereo.fusion.learned.LearnedFusion`
+    (``residual=True``) with its network frozen, with Adam on whole scenes.
+
+    The network's weights and their blend (:meth:`~mestereo.fusion.learned.LearnedFusion.combine`) are computed
+    once per scene; each step draws ``batch`` scenes (a seeded generator) and averages, over the pixels with
+    known ground truth and a fused value, ``sigmoid((|fused + r - gt| - threshold) / temperature) +
+    epe_weight |fused + r - gt|``. Whole scenes, because the residual sees the fused map relative to the stack
+    median, which a crop would change. The learning rate decays by cosine to a tenth.
+
+    Returns:
+        the objective at every step.
+    """
+    if getattr(fusion, "residual", None) is None:
+        raise ValueError("fit_residual needs a LearnedFusion built with residual=True")
+    if not samples:
+        raise ValueError("fit_residual needs at least one sample")
+    fusion.eval()
+    prepared = []
+    with torch.no_grad():
+        for s in samples:
+            d = s.disparities[None]
+            w = masked_softmax(fusion.net(s.features[None]), d.isfinite())
+            prepared.append((d, w, fusion.combine(d, w), s.gt[None]))
+    params = list(fusion.residual.parameters())
+    opt = torch.optim.Adam(params, lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(steps, 1), eta_min=lr / 10)
+    generator = torch.Generator().manual_seed(seed)
+    history = []
+    fusion.residual.train()
+    for step in range(steps):
+        pick = torch.randperm(len(prepared), generator=generator)[: min(batch, len(prepared))].tolist()
+        opt.zero_grad()
+        total = 0.0
+        for i in pick:
+            d, w, fused, gt = prepared[i]
+            known = gt.isfinite() & fused.isfinite()
+            if not bool(known.any()):
+                continue
+            e = (fusion.residual(d, w, fused) - gt)[known].abs()
+            loss = (torch.sigmoid((e - threshold) / temperature) + epe_weight * e).mean() / len(pick)
+            loss.backward()
+            total += loss.item()
+        opt.step()
+        sched.step()
+        history.append(total)
+        if on_step is not None:
+            on_step(step, total)
+    fusion.eval()
+    return history

@@ -441,16 +441,19 @@ class LearnedFusion(nn.Module):
         self, disparities: torch.Tensor, weights: torch.Tensor, images: torch.Tensor | None = None
     ) -> torch.Tensor:
         """Weighted median or mean of ``disparities (B, N, 1, H, W)`` with ``weights`` from :meth:`weights`."""
-        if disparities.shape[1] == 1:
-            out = disparities[:, 0]
-        else:
-            if self.method == "median":
-                out = weighted_median(disparities, weights).clamp_min(0)
-            else:
-                out = weighted_mean(disparities, weights).clamp_min(0)
-            if self.residual is not None:
-                out = self.residual(disparities, weights.to(out.dtype), out)
+        out = self.combine(disparities, weights)
+        if self.residual is not None and disparities.shape[1] > 1:
+            out = self.residual(disparities, weights.to(out.dtype), out)
         return self._fill(out, weights, images) if self.fill else out
+
+    def combine(self, disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """The per-pixel weighted median or mean alone (no residual, no fill): ``(B, 1, H, W)``, NaN where no
+        exposure is valid; N = 1 returns its map."""
+        if disparities.shape[1] == 1:
+            return disparities[:, 0]
+        if self.method == "median":
+            return weighted_median(disparities, weights).clamp_min(0)
+        return weighted_mean(disparities, weights).clamp_min(0)
 
     def forward(
         self, disparities: torch.Tensor, images: torch.Tensor, disparities_right: torch.Tensor | None = None

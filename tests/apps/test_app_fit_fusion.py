@@ -66,20 +66,33 @@ def test_fit_fusion_learned_writes_weights_their_json_and_a_preset(tmp_path):
     run = run_app(
         "fit_fusion", "fusion=learned", "learned.scenes=2", "learned.validation=1", "learned.steps=2",
         "learned.batch=2", "learned.crop=[32,48]", "learned.objectives=[mixture,oracle_ce]", "fit.height=48",
-        "fit.width=64", "learned.exposures=[2,3]", f"learned.weights_path={weights}", f"fit.preset_path={preset}",
-        f"hydra.run.dir={tmp_path / 'run'}",
+        "fit.width=64", "learned.exposures=[2,3]", "learned.residual_steps=2", f"learned.weights_path={weights}",
+        f"fit.preset_path={preset}", f"hydra.run.dir={tmp_path / 'run'}",
     )
     assert run.code == 0, run.err
     info = json.loads(weights.with_suffix(".json").read_text())
     assert info["command"].startswith("mestereo fit_fusion fusion=learned") and "hydra.run.dir" not in info["command"]
     assert {"confident", "mixture median", "mixture mean", "oracle_ce median", "oracle_ce mean"} <= set(info["scores"])
     assert info["chosen"] in info["scores"] and info["data"]["train_scenes"] == 2
+    # the residual is fitted on the best network and blend, and kept only if it scores lower
+    net_scores = {k: v for k, v in info["scores"].items() if k not in ("metric", "confident") and "residual" not in k}
+    best_net = min(net_scores, key=net_scores.get)
+    with_residual = info["scores"][f"{best_net} + residual"]
+    kept = with_residual < net_scores[best_net]
+    assert info["chosen"] == (f"{best_net} + residual" if kept else best_net)
     curve = (tmp_path / "run" / "fit_curve.csv").read_text().splitlines()
-    assert curve[0] == "objective,step,loss" and len(curve) == 1 + 2 * 2
+    assert curve[0] == "objective,step,loss" and len(curve) == 1 + 2 * 2 + 2
     values = yaml.safe_load(preset.read_text())
+    assert values["residual"] is kept and info["learned_fusion"]["residual"] is kept
     values["weights"] = str(weights)
-    fusion = instantiate(OmegaConf.create(values))
-    assert isinstance(fusion, LearnedFusion) and fusion.fill and fusion.method == info["chosen"].split()[1]
+    fusion = instantiate(OmegaConf.create(values))  # the weights fit the preset, residual or not
+    assert isinstance(fusion, LearnedFusion) and fusion.fill and fusion.method == best_net.split()[1]
+    assert (fusion.residual is not None) is kept
+
+
+def test_fit_fusion_refuses_a_residual_asked_for_in_the_fusion(tmp_path):
+    run = run_app("fit_fusion", "fusion=learned", "fusion.residual=true", f"hydra.run.dir={tmp_path}")
+    assert_user_error(run, "learned.residual_steps")
 
 
 def load_fusion_option(folder, name: str, text: str):
@@ -150,3 +163,19 @@ def test_scenes_are_the_data_groups_with_the_fits_size_seed_and_capture():
 
 def test_fit_fusion_refuses_data_that_is_not_procedural(tmp_path):
     assert_user_error(run_app("fit_fusion", "data=sample", f"hydra.run.dir={tmp_path}"), "data=sample", "procedural")
+
+
+def test_fit_fusion_learned_from_given_weights_keeps_them_with_no_steps(tmp_path):
+    from safetensors.torch import load_file
+
+    weights = tmp_path / "mine.safetensors"
+    common = ["fit_fusion", "fusion=learned", "learned.scenes=2", "learned.validation=1", "learned.steps=0",
+              "learned.objectives=[mixture]", "learned.methods=[mean]", "fit.height=48", "fit.width=64",
+              "learned.exposures=[2,3]"]
+    run = run_app(*common, "learned.init=learned_fusion_sgbm", f"learned.weights_path={weights}",
+                  f"hydra.run.dir={tmp_path / 'run'}")
+    assert run.code == 0, run.err
+    shipped = LearnedFusion(weights="learned_fusion_sgbm").state_dict()
+    assert {k: torch.equal(v, shipped[k]) for k, v in load_file(str(weights)).items()} == {k: True for k in shipped}
+    missing = run_app(*common, f"learned.init={tmp_path / 'none.safetensors'}", f"hydra.run.dir={tmp_path / 'bad'}")
+    assert_user_error(missing, "learned.init", "none.safetensors")

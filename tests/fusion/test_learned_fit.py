@@ -6,7 +6,14 @@ import pytest
 import torch
 
 from mestereo import LearnedFusion
-from mestereo.fusion.fit import FusionSample, fit_learned_fusion, fusion_error, learned_loss, learned_samples
+from mestereo.fusion.fit import (
+    FusionSample,
+    fit_learned_fusion,
+    fit_residual,
+    fusion_error,
+    learned_loss,
+    learned_samples,
+)
 
 NAN = float("nan")
 
@@ -74,3 +81,34 @@ def test_a_short_fit_learns_which_exposure_is_right(objective):
     assert len(history) == 40 and history[-1] < history[0]
     after = fusion_error(fusion, held_out)
     assert after < 0.1 < before
+
+
+def _biased_scenes(count, seed):
+    """Two exposures that agree and are both 3 px too far: no weighting can fix that, a residual can."""
+    g = torch.Generator().manual_seed(seed)
+    out = []
+    for _ in range(count):
+        gt = 8 + 4 * torch.rand(1, 24, 32, generator=g)
+        d = torch.stack([gt + 3 + 0.1 * torch.randn(1, 24, 32, generator=g) for _ in range(2)])
+        out.append(FusionSample(d, torch.rand(2, 3, 24, 32, generator=g), gt, d.clone()))
+    return out
+
+
+def test_a_residual_fit_removes_a_bias_that_no_weighting_can():
+    torch.manual_seed(0)
+    fusion = LearnedFusion(fill=False, residual=True, method="mean")
+    net = {k: v.clone() for k, v in fusion.net.state_dict().items()}
+    train, held_out = _biased_scenes(4, 0), _biased_scenes(2, 1)
+    before = fusion_error(fusion, held_out)
+    history = fit_residual(fusion, learned_samples(fusion, train), steps=60, lr=2e-2, batch=2)
+    assert len(history) == 60 and history[-1] < history[0]
+    assert fusion_error(fusion, held_out) < 0.2 < 0.9 < before
+    assert all(torch.equal(v, fusion.net.state_dict()[k]) for k, v in net.items())  # the network stays frozen
+
+
+def test_fit_residual_needs_a_residual_and_samples():
+    samples = learned_samples(LearnedFusion(fill=False), _biased_scenes(1, 0))
+    with pytest.raises(ValueError, match="residual=True"):
+        fit_residual(LearnedFusion(fill=False), samples)
+    with pytest.raises(ValueError, match="at least one sample"):
+        fit_residual(LearnedFusion(fill=False, residual=True), [])
