@@ -184,6 +184,30 @@ def write_preset(text: str, out: Path, name: str, preset_path: str | None) -> No
         Path(preset_path).write_text(text)
 
 
+def residual_candidate(cfg: DictConfig, base: dict, best: dict, method: str, prepared: list, held_out: list,
+                       curve: list, out: Path) -> tuple[float, dict]:
+    """The chosen network (state ``best``, blend ``method``) with a residual fitted on ``prepared``: its held-out
+    score and its state. The fit's curve is appended to ``curve`` and written."""
+    lc = cfg.learned
+    fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base, "residual": True})
+    fusion.load_state_dict(best, strict=False)  # the chosen network; the residual starts at 0
+    fusion.method = method
+    bar = tqdm(total=lc.residual_steps, desc="fitting the residual", unit="step")
+
+    def step(i: int, loss: float) -> None:
+        curve.append({"objective": "residual", "step": i, "loss": loss})
+        bar.set_postfix(loss=f"{loss:.4f}")
+        bar.update()
+
+    fit_residual(fusion, prepared, lc.residual_steps, lc.lr, lc.batch, cfg.fit.threshold, lc.temperature,
+                 lc.epe_weight, cfg.seed, step)
+    bar.close()
+    write_csv(out / "fit_curve.csv", curve, ["objective", "step", "loss"])
+    score = fusion_error(fusion, held_out, cfg.fit.threshold)
+    print(f"with the residual: held-out bad-{cfg.fit.threshold:g} {score:.4f}", flush=True)
+    return score, {k: v.detach().clone() for k, v in fusion.state_dict().items()}
+
+
 def run_learned(cfg: DictConfig) -> torch.nn.Module:
     """Fit a :class:`~mestereo.fusion.learned.LearnedFusion`'s network on procedural scenes; returns the best."""
     if cfg.fusion.get("residual"):
@@ -238,27 +262,11 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
     objective, method = best_label.split()
     residual = False
     if lc.residual_steps:
-        fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base, "residual": True})
-        fusion.load_state_dict(best, strict=False)  # the chosen network; the residual starts at 0
-        fusion.method = method
-        bar = tqdm(total=lc.residual_steps, desc="fitting the residual", unit="step")
-
-        def step(i: int, loss: float, bar=bar) -> None:
-            curve.append({"objective": "residual", "step": i, "loss": loss})
-            bar.set_postfix(loss=f"{loss:.4f}")
-            bar.update()
-
-        fit_residual(fusion, prepared, lc.residual_steps, lc.lr, lc.batch, cfg.fit.threshold, lc.temperature,
-                     lc.epe_weight, cfg.seed, step)
-        bar.close()
-        write_csv(out / "fit_curve.csv", curve, ["objective", "step", "loss"])
         label = f"{best_label} + residual"
-        scores[label] = fusion_error(fusion, held_out, cfg.fit.threshold)
-        print(f"{label}: held-out bad-{cfg.fit.threshold:g} {scores[label]:.4f}", flush=True)
+        scores[label], state = residual_candidate(cfg, base, best, method, prepared, held_out, curve, out)
         (out / "scores.json").write_text(json.dumps(scores, indent=2) + "\n")
         if scores[label] < best_score:
-            residual, best_score, best_label = True, scores[label], label
-            best = {k: v.detach().clone() for k, v in fusion.state_dict().items()}
+            residual, best_score, best_label, best = True, scores[label], label, state
     command = "mestereo fit_fusion " + " ".join(a for a in sys.argv[1:] if not a.startswith("hydra."))
     name = str(lc.name)
     weights = out / f"{name}.safetensors"
