@@ -14,7 +14,7 @@ PACKAGE = Path(mestereo.__file__).parent
 
 #: Lowest first; a module imports from lower ranks and from its own rank (without cycles).
 RANKS = [
-    {"_checks", "config", "image", "errors", "sensor"},
+    {"_checks", "config", "image", "errors", "numerics", "sensor"},
     {"fusion", "stereo", "hdr", "data", "metrics", "geometry", "losses"},
     {"pipeline"},
     {"models", "weights"},

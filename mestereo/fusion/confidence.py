@@ -21,6 +21,7 @@ from mestereo.fusion.boxfilter import box_mean
 from mestereo.fusion.masks import all_finite, finite
 from mestereo.fusion.measures import grey
 from mestereo.fusion.parameters import PositiveScalar, check_real
+from mestereo.numerics import exp_floored
 
 # the simulation's sensor (mestereo.sensor), under the names this module has always given it
 from mestereo.sensor import DEFAULT_FULL_WELL as FULL_WELL
@@ -88,7 +89,7 @@ def lr_consistency(
     if valid_r is not None:
         ok = ok & (_lerp_rows(valid_r.to(left.dtype), *taps[:3]) > 0.999)
     err2 = (left0 - sampled) ** 2
-    conf = torch.exp(-err2 / (2 * tau * tau))
+    conf = exp_floored(-err2 / (2 * tau * tau))  # errors of tens of px: see mestereo.numerics
     return torch.where(ok, conf, torch.zeros_like(conf)).reshape(shape)
 
 

@@ -9,6 +9,7 @@ import torch
 from mestereo.fusion.masks import any_over, finite
 from mestereo.fusion.measures import grey
 from mestereo.fusion.pyramid import pyr_down, pyr_up
+from mestereo.numerics import exp_floored
 
 
 def push_pull_fill(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
@@ -148,7 +149,7 @@ def guided_fill(x: torch.Tensor, valid: torch.Tensor, guide: torch.Tensor, sigma
             for dx in (-2, 0, 2):
                 q = _shifted(up, dy, dx)
                 spatial = math.exp(-0.5 * (dy * dy + dx * dx) / 4.0)
-                w = spatial * (torch.exp(-_guide_distance(fine_guide, q[:, c:]) * inv) + 1e-6)
+                w = spatial * (exp_floored(-_guide_distance(fine_guide, q[:, c:]) * inv) + 1e-6)
                 total = total + w * q[:, :c]
                 weight = weight + w
         pulled = total / weight
@@ -198,6 +199,6 @@ def fused_confidence(
         raise ValueError(f"tolerance must be positive, got {tolerance!r}")
     valid = finite(disparities) & finite(fused)[:, None]
     err = torch.where(valid, disparities - fused[:, None], torch.zeros_like(disparities))
-    agree = torch.exp(-0.5 * (err / tolerance).square())
+    agree = exp_floored(-0.5 * (err / tolerance).square())
     w = torch.where(valid, weights.to(disparities.dtype), torch.zeros_like(disparities))
     return (w * agree).sum(1).clamp(0, 1)

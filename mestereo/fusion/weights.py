@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import torch
 
 from mestereo._checks import check_shape, check_tensor
+from mestereo.numerics import exp_floored
 
 # OpenCV's Mertens adds this before normalising, so that a pixel where every measure is 0 still
 # gets equal weights instead of 0/0.
@@ -88,7 +89,7 @@ def combine_weights(
             term = m.log().mul_(e)
             log_sum = term if log_sum is None else log_sum.add_(term)
         if log_sum is not None:
-            weight = log_sum.exp_()
+            weight = exp_floored(log_sum)  # log 0 = -inf: see mestereo.numerics
         for m, e in active:
             if _is_one(e):
                 weight = m if weight is None else weight * m

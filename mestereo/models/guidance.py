@@ -6,6 +6,7 @@ import torch
 import torch.nn.functional as F
 
 from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo.numerics import exp_floored
 
 
 def pool_hints(hints: torch.Tensor, factor: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -37,7 +38,7 @@ def hint_peaks(candidates: int, hints: torch.Tensor, valid: torch.Tensor, width:
         tensor([0.6065, 1.0000, 0.6065])
     """
     d = torch.arange(candidates, device=hints.device, dtype=hints.dtype).view(1, -1, 1, 1)
-    return valid * torch.exp(-((d - hints.nan_to_num(0.0)) ** 2) / (2 * width**2))
+    return valid * exp_floored(-((d - hints.nan_to_num(0.0)) ** 2) / (2 * width**2))
 
 
 def drop_hints(hints: torch.Tensor, keep: tuple[float, float], none: float, generator=None) -> torch.Tensor:
