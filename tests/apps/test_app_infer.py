@@ -108,4 +108,5 @@ def test_a_folder_of_scenes_gives_one_folder_each(tmp_path):
     rate = re.search(r"2 frames in ([\d.]+) s: ([\d.]+) frames/s \(([\d.]+) frames/s after the first", run.out)
     assert rate, run.out
     total, fps, after = (float(g) for g in rate.groups())
-    assert fps == pytest.approx(2 / total, rel=0.1) and after > 0
+    # the total is printed to 0.1 s, the rate from the exact total: equal within that rounding
+    assert 2 / (total + 0.05) <= fps <= 2 / max(total - 0.05, 1e-9) and after > 0
