@@ -225,28 +225,17 @@ def fit_learned_fusion(
     """
     if not samples:
         raise ValueError("fit_learned_fusion needs at least one sample")
-    params = [p for p in fusion.net.parameters() if p.requires_grad]
-    opt = torch.optim.Adam(params, lr=lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(steps, 1), eta_min=lr / 10)
     generator = torch.Generator().manual_seed(seed)
-    history = []
+
+    def scene_loss(i: int) -> torch.Tensor:
+        s = _window(samples[i], crop, generator)
+        logits = fusion.net(s.features[None])[0]
+        w = masked_softmax(logits[None], s.disparities.isfinite()[None])[0]
+        return learned_loss(w, s.disparities, s.gt, objective, threshold, temperature, epe_weight)
+
     fusion.train()
-    for step in range(steps):
-        pick = torch.randperm(len(samples), generator=generator)[: min(batch, len(samples))].tolist()
-        opt.zero_grad()
-        total = 0.0
-        for i in pick:
-            s = _window(samples[i], crop, generator)
-            logits = fusion.net(s.features[None])[0]
-            w = masked_softmax(logits[None], s.disparities.isfinite()[None])[0]
-            loss = learned_loss(w, s.disparities, s.gt, objective, threshold, temperature, epe_weight) / len(pick)
-            loss.backward()
-            total += loss.item()
-        opt.step()
-        sched.step()
-        history.append(total)
-        if on_step is not None:
-            on_step(step, total)
+    history = _adam_steps([p for p in fusion.net.parameters() if p.requires_grad], len(samples), scene_loss, steps,
+                          lr, batch, generator, on_step)
     fusion.eval()
     return history
 
@@ -286,23 +275,47 @@ def fit_residual(
             d = s.disparities[None]
             w = masked_softmax(fusion.net(s.features[None]), d.isfinite())
             prepared.append((d, w, fusion.combine(d, w), s.gt[None]))
-    params = list(fusion.residual.parameters())
+
+    def scene_loss(i: int) -> torch.Tensor | None:
+        d, w, fused, gt = prepared[i]
+        known = gt.isfinite() & fused.isfinite()
+        if not bool(known.any()):
+            return None
+        e = (fusion.residual(d, w, fused) - gt)[known].abs()
+        return (torch.sigmoid((e - threshold) / temperature) + epe_weight * e).mean()
+
+    fusion.residual.train()
+    history = _adam_steps(list(fusion.residual.parameters()), len(prepared), scene_loss, steps, lr, batch,
+                          torch.Generator().manual_seed(seed), on_step)
+    fusion.eval()
+    return history
+
+
+def _adam_steps(
+    params: list[nn.Parameter],
+    count: int,
+    scene_loss: Callable[[int], torch.Tensor | None],
+    steps: int,
+    lr: float,
+    batch: int,
+    generator: torch.Generator,
+    on_step: Callable[[int, float], None] | None,
+) -> list[float]:
+    """The Adam loop of the learned fits: each step draws ``batch`` of the ``count`` scenes with ``generator``,
+    averages ``scene_loss`` over them (``None``: a scene with nothing to score) and steps; the learning rate
+    decays by cosine to a tenth. Returns the objective at every step."""
     opt = torch.optim.Adam(params, lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(steps, 1), eta_min=lr / 10)
-    generator = torch.Generator().manual_seed(seed)
     history = []
-    fusion.residual.train()
     for step in range(steps):
-        pick = torch.randperm(len(prepared), generator=generator)[: min(batch, len(prepared))].tolist()
+        pick = torch.randperm(count, generator=generator)[: min(batch, count)].tolist()
         opt.zero_grad()
         total = 0.0
         for i in pick:
-            d, w, fused, gt = prepared[i]
-            known = gt.isfinite() & fused.isfinite()
-            if not bool(known.any()):
+            loss = scene_loss(i)
+            if loss is None:
                 continue
-            e = (fusion.residual(d, w, fused) - gt)[known].abs()
-            loss = (torch.sigmoid((e - threshold) / temperature) + epe_weight * e).mean() / len(pick)
+            loss = loss / len(pick)
             loss.backward()
             total += loss.item()
         opt.step()
@@ -310,5 +323,4 @@ def fit_residual(
         history.append(total)
         if on_step is not None:
             on_step(step, total)
-    fusion.eval()
     return history
