@@ -134,6 +134,12 @@ def learned_samples(fusion: nn.Module, samples: Sequence[FusionSample]) -> list[
     return out
 
 
+def soft_cost(err: torch.Tensor, threshold: float, temperature: float, epe_weight: float) -> torch.Tensor:
+    """The learned fits' per-pixel cost of an absolute error: ``sigmoid((err - threshold) / temperature) +
+    epe_weight * err`` (a differentiable bad-``threshold`` plus EPE)."""
+    return torch.sigmoid((err - threshold) / temperature) + epe_weight * err
+
+
 def learned_loss(
     weights: torch.Tensor,
     disparities: torch.Tensor,
@@ -172,10 +178,10 @@ def learned_loss(
         fused = (w * torch.where(valid, disparities, torch.zeros_like(disparities))).sum(0)
         fused = fused / w.sum(0).clamp_min(1e-12)
         e = (fused - target).abs()
-        cost = torch.sigmoid((e - threshold) / temperature) + epe_weight * e
+        cost = soft_cost(e, threshold, temperature, epe_weight)
         return cost[known].mean()
     if objective == "mixture":
-        cost = torch.sigmoid((err - threshold) / temperature) + epe_weight * err
+        cost = soft_cost(err, threshold, temperature, epe_weight)
         cost = torch.where(valid, cost, torch.zeros_like(cost))
         return (weights * cost).sum(0)[known].mean()
     big = torch.where(valid, err, torch.full_like(err, float("inf")))
@@ -282,7 +288,7 @@ def fit_residual(
         if not bool(known.any()):
             return None
         e = (fusion.residual(d, w, fused) - gt)[known].abs()
-        return (torch.sigmoid((e - threshold) / temperature) + epe_weight * e).mean()
+        return soft_cost(e, threshold, temperature, epe_weight).mean()
 
     fusion.residual.train()
     history = _adam_steps(list(fusion.residual.parameters()), len(prepared), scene_loss, steps, lr, batch,
