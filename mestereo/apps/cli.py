@@ -93,7 +93,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         # interrupted, and the app has said what it kept: a second Ctrl-C while the process winds down
         # must not turn the clean exit into a death by signal
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        forget_unhandled_interrupt()
     return status
+
+
+def forget_unhandled_interrupt() -> None:
+    """Clear CPython's record that a KeyboardInterrupt went unhandled, which the caught one can leave set.
+
+    A KeyboardInterrupt that leaves code compiled from a string (``eval``/``exec`` of source: ``namedtuple``,
+    ``dataclass`` and ``typing`` build functions that way, also during a lazy import) marks the interpreter
+    as interrupted even when it is caught further out; ``python -m`` then ends the process by SIGINT once
+    it has exited with 130. Running any such code clears the mark again.
+    """
+    exec("pass")
 
 
 if __name__ == "__main__":

@@ -157,6 +157,29 @@ def test_sigint_during_evaluate_counts_the_scenes_on_disk_and_the_rerun_continue
     assert len(rows) == 6 * len([r for r in rows if r["scene"] == "S0"])  # every scene once
 
 
+def test_an_interrupt_raised_inside_string_code_still_exits_with_130(tmp_path):
+    # the interrupt leaves code compiled from a string (as a namedtuple or dataclass being built during a lazy
+    # import does), which makes CPython end a `python -m` run by SIGINT unless the mark is cleared
+    import subprocess
+    import sys
+
+    from app_helpers import command_environment
+
+    (tmp_path / "interrupted_app.py").write_text(
+        "def stop():\n    raise KeyboardInterrupt\n\n\ndef main():\n    eval('stop()')\n"
+    )
+    (tmp_path / "run_interrupted.py").write_text(
+        "import sys\nfrom mestereo.apps import cli\n\n"
+        "cli.APPS['interrupted'] = ('interrupted_app', 'raises KeyboardInterrupt inside eval')\n"
+        "sys.exit(cli.main(['interrupted']))\n"
+    )
+    env = {**command_environment(), "PYTHONPATH": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-m", "run_interrupted"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 130, (done.returncode, done.stderr[-2000:])
+    assert "mestereo interrupted: interrupted" in done.stderr
+
+
 def real_run(*args, **kwargs):
     from mestereo.evaluation.scene import run_scene
 
