@@ -21,6 +21,7 @@ checkpoint_every: 100            # steps between checkpoints (one is also writte
 keep_checkpoints: 2
 max_minutes: null                # wall-clock budget: stop (and checkpoint) once it is spent
 resume: null                     # a run folder: continue it exactly from its latest checkpoint
+init: null                       # start the backend from these weights (a shipped name, a file, a run folder), fresh optimiser and schedule
 evaluate: true                   # at the end, score the trained pipeline on eval_data (summary.csv / .md)
 export: null                     # a .safetensors path: write the trained Du2CNN (+ .json) there at the end
 

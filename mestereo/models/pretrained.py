@@ -102,7 +102,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     """
     path = shipped(weights)
     if path.is_dir():
-        info, state, source = _from_run(path)
+        info, state, source = read_run(path)
     else:
         info, state, source = read_info(path), read_state_dict(path), str(path)
     config = dict(info["du2cnn"])
@@ -134,7 +134,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     return net if width is None else ScaledStereo(net, width=width).eval()
 
 
-def _from_run(folder: Path) -> tuple[dict, dict[str, torch.Tensor], str]:
+def read_run(folder: Path) -> tuple[dict, dict[str, torch.Tensor], str]:
     """The Du2CNN of a training run's latest checkpoint: its config, its tensors (the pipeline's
     ``backend.*``), and a name for errors."""
     weights, _, step = latest(folder)

@@ -39,8 +39,8 @@ from mestereo.evaluation.scene import run_scene
 from mestereo.evaluation.scoring import scene_rows, summarize
 from mestereo.evaluation.tables import SUMMARY_COLUMNS, results_markdown, write_csv
 from mestereo.losses import sequence_loss
-from mestereo.models.checkpoint import latest
-from mestereo.models.pretrained import config_path_for
+from mestereo.models.checkpoint import latest, load_state_dict_strict, read_state_dict
+from mestereo.models.pretrained import config_path_for, read_run, shipped
 from mestereo.training import checkpoint as ckpt
 from mestereo.training import history
 from mestereo.training.augment import AugmentedStereo, collate
@@ -182,6 +182,42 @@ def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any]
     return state, folder
 
 
+def init_backend(cfg: DictConfig, model: nn.Module, log) -> None:
+    """``train.init``: start the backend from trained weights (a shipped name, a ``.safetensors`` / ``.pt``
+    file, or a run folder's newest checkpoint), with this run's fresh optimiser and schedule. Loaded strictly:
+    weights of another architecture are an error that lists the keys. A resumed run has its weights already."""
+    if not cfg.train.get("init"):
+        return
+    if cfg.train.resume:
+        log(f"train.init={cfg.train.init} not loaded: the resumed checkpoint holds the weights")
+        return
+    try:
+        path = shipped(str(cfg.train.init))
+        if path.is_dir():
+            _, state, source = read_run(path)
+        else:
+            state, source = read_state_dict(path), str(path)
+        load_state_dict_strict(model.backend, state, source=source)
+    except (FileNotFoundError, ValueError) as error:
+        raise UserError(f"train.init={cfg.train.init}: {error}") from error
+    log(f"backend started from {source}")
+
+
+def init_record(cfg: DictConfig) -> dict[str, Any] | None:
+    """What ``train.init`` started from, for the exported JSON: the name, and the steps and chunks recorded
+    with those weights (so that the lineage of a fine-tuned network stays in its JSON)."""
+    if not cfg.train.get("init"):
+        return None
+    path = shipped(str(cfg.train.init))
+    record: dict[str, Any] = {"weights": str(cfg.train.init)}
+    info = config_path_for(path)
+    if path.is_file() and info.is_file():
+        earlier = json.loads(info.read_text())
+        record.update(trained_steps=earlier.get("trained_steps"), chunks=earlier.get("chunks", []),
+                      init=earlier.get("init"))
+    return record
+
+
 def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     """Train as ``cfg`` says, writing into ``run_dir`` (or into the resumed run's folder). Returns a
     summary: ``{"run_dir", "step", "validation": {...}}``."""
@@ -232,6 +268,7 @@ def build(cfg: DictConfig, run_dir: Path, context: Context, log) -> Session:
     optimizer = instantiate(t.optimizer, _convert_="all")(trainable(model))
     scheduler = instantiate(t.scheduler)(optimizer)
     state, resumed_dir = resume_state(cfg, model, log)
+    init_backend(cfg, model, log)
     start = 0
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
@@ -499,6 +536,7 @@ def export_backend(cfg: DictConfig, model: nn.Module, path: str | os.PathLike, s
         "data": OmegaConf.to_container(cfg.data, resolve=True),
         "seed": int(cfg.seed),
         "chunks": history.read_chunks(run_dir) if run_dir is not None else [],
+        "init": init_record(cfg),
         "machine": history.machine(),
     }
     info["train"].pop("eval_data", None)
