@@ -15,7 +15,7 @@ from mestereo._checks import check_float, check_range, check_shape, check_tensor
 from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
-from mestereo.models.guidance import drop_hints
+from mestereo.models.guidance import drop_hints, trust_hints
 from mestereo.models.matching_head import MatchingHead
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
 from mestereo.models.padding import crop_to, pad_to_multiple
@@ -81,6 +81,9 @@ class Du2CNN(nn.Module):
             probability ``none``, so it learns to use them rather than to copy them.
         hints: run the matcher and pass its hints (with ``guidance``); ``False`` runs the same weights
             with no hints at all (as in training with probability ``none``).
+        trust_hints: (with hints, at inference) where a hint is valid and the output departs from it by more
+            than this many pixels, the output takes the hint (:func:`~mestereo.models.guidance.trust_hints`);
+            ``None``: the network's output as it is. Training never applies it.
 
     Example:
         >>> net = Du2CNN(
@@ -105,6 +108,7 @@ class Du2CNN(nn.Module):
         matching: Mapping[str, Any] | None = None,
         guidance: Mapping[str, Any] | None = None,
         hints: bool = True,
+        trust_hints: float | None = None,
     ) -> None:
         super().__init__()
         if encoder_input not in ENCODER_INPUTS:
@@ -144,6 +148,12 @@ class Du2CNN(nn.Module):
             if options:
                 raise ValueError(f"unknown guidance options {sorted(options)}; known: sgbm, keep, none")
         self.hints = bool(hints)
+        if trust_hints is not None and (isinstance(trust_hints, bool) or not isinstance(trust_hints, int | float)
+                                        or not trust_hints >= 0):
+            raise ValueError(f"trust_hints must be a number of pixels >= 0 or None, got {trust_hints!r}")
+        if trust_hints is not None and guidance is None:
+            raise ValueError("trust_hints needs guidance (a network that takes hints)")
+        self.trust_hints = None if trust_hints is None else float(trust_hints)
         if cost_head is not None:
             options = _plain(cost_head)
             level = int(options.pop("level", 1))
@@ -197,8 +207,9 @@ class Du2CNN(nn.Module):
         pairs = self.encoder.views(left, right)
         context = self.decoder.features(self.encoder.fuse(pairs)[1:])
         own = len(self.matching.extractors) > 0
+        full = None
         if worker is not None:
-            hints = worker.result().to(pair.dtype)
+            full = hints = worker.result().to(pair.dtype)
             if self.training:
                 hints = drop_hints(hints, self.hint_keep, self.hint_none)
             hints = F.pad(hints, (0, padded.shape[-1] - w, 0, padded.shape[-2] - h), value=float("nan"))
@@ -206,7 +217,10 @@ class Du2CNN(nn.Module):
                                 estimates=estimates)
         last = len(outputs) - 1
         # disparities are >= 0: the output is clamped, the estimates deep supervision sees are not
-        return [crop_to(d.clamp(min=0) if i == last else d, h, w).contiguous() for i, d in enumerate(outputs)]
+        outputs = [crop_to(d.clamp(min=0) if i == last else d, h, w).contiguous() for i, d in enumerate(outputs)]
+        if full is not None and self.trust_hints is not None and not self.training:
+            outputs[last] = trust_hints(outputs[last], full, self.trust_hints)
+        return outputs
 
     def _hints(self, pair: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():

@@ -50,3 +50,29 @@ def drop_hints(hints: torch.Tensor, keep: tuple[float, float], none: float, gene
     share = share * (torch.rand(b, 1, 1, 1, **options) >= none)
     kept = torch.rand(hints.shape, **options) < share
     return torch.where(kept, hints, torch.full_like(hints, float("nan")))
+
+
+def trust_hints(disparity: torch.Tensor, hints: torch.Tensor, tolerance: float) -> torch.Tensor:
+    """Where a hint is valid and ``disparity`` departs from it by more than ``tolerance`` px, take the hint.
+
+    The network refines the hints it agrees with and keeps its own value where there is none; where the two
+    disagree by more than ``tolerance`` the left-right-checked classical match wins. The hints reach the
+    network pooled to 1/4 of the resolution, which blends both sides of a depth edge; this keeps their full
+    resolution. ``(B, 1, H, W)`` both, NaN = no hint; returns ``(B, 1, H, W)``.
+
+    Example:
+        >>> d = torch.tensor([[[[10.0, 10.0, 10.0]]]])
+        >>> trust_hints(d, torch.tensor([[[[11.0, 20.0, float("nan")]]]]), 3.0).flatten().tolist()
+        [10.0, 20.0, 10.0]
+    """
+    check_tensor(disparity, "disparity")
+    check_tensor(hints, "hints")
+    check_shape(disparity, "disparity", "B,1,H,W")
+    if hints.shape != disparity.shape:
+        raise ValueError(f"hints {tuple(hints.shape)} must have the shape of disparity {tuple(disparity.shape)}")
+    check_float(disparity, "disparity")
+    check_float(hints, "hints")
+    if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not tolerance >= 0:
+        raise ValueError(f"tolerance must be a number of pixels >= 0, got {tolerance!r}")
+    hints = hints.to(disparity.dtype)
+    return torch.where((disparity - hints).abs() > tolerance, hints, disparity)

@@ -60,7 +60,8 @@ def read_info(weights: str | PathLike | None = None) -> dict:
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
                       width: int | None = None, map_location: str | torch.device = "cpu",
-                      hints: bool | None = None, max_disparity: float | None = None,
+                      hints: bool | None = None, trust_hints: float | None = None,
+                      max_disparity: float | None = None,
                       optimize: bool | Mapping[str, Any] = False) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
@@ -79,6 +80,9 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         map_location: device of the weights.
         hints: for a network trained with ``guidance``: run its classical matcher and use the hints
             (``True``), or run the same weights without any (``False``); ``None`` keeps the recorded setting.
+        trust_hints: for a network trained with ``guidance``: where a hint is valid and the output departs
+            from it by more than this many pixels, take the hint (``Du2CNN(trust_hints=...)``); ``None``: the
+            network's output as it is.
         max_disparity: the largest disparity (input pixels) the images hold, for a network with a
             matching head: above the range its cost volume covers (``matching.max_disparity``), the
             network runs at ``range / max_disparity`` of the input size, so that large captures stay
@@ -112,6 +116,10 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         if not config.get("guidance"):
             raise ValueError(f"hints={hints}: the network of {source} was trained without guidance")
         config["hints"] = bool(hints)
+    if trust_hints is not None:
+        if not config.get("guidance"):
+            raise ValueError(f"trust_hints={trust_hints}: the network of {source} was trained without guidance")
+        config["trust_hints"] = trust_hints
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()

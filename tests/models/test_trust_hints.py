@@ -1,0 +1,75 @@
+"""trust_hints: where a valid hint and the guided network disagree by more than the tolerance, the hint wins;
+elsewhere (agreement, no hint, training) the network's value stays."""
+
+import pytest
+import torch
+from test_matching_head import TINY_ENCODER, TINY_MATCHING
+
+from mestereo.models import Du2CNN
+from mestereo.models.guidance import trust_hints
+
+NAN = float("nan")
+
+
+def test_by_hand_the_tolerance_is_exclusive_and_missing_hints_keep_the_network():
+    d = torch.tensor([10.0, 10.0, 10.0, 10.0, 10.0]).view(1, 1, 1, 5)
+    h = torch.tensor([13.0, 13.5, 6.0, NAN, 10.2]).view(1, 1, 1, 5)
+    out = trust_hints(d, h, 3.0)
+    assert out.flatten().tolist() == [10.0, 13.5, 6.0, 10.0, 10.0]
+    assert trust_hints(d, h, 0.0).flatten().tolist() == [13.0, 13.5, 6.0, 10.0, pytest.approx(10.2)]
+
+
+def test_gradient_flows_to_the_network_where_it_is_kept_and_gradcheck_float64():
+    d = torch.tensor([[[[1.0, 5.0, 9.0]]]], dtype=torch.float64, requires_grad=True)
+    h = torch.tensor([[[[1.5, NAN, 2.0]]]], dtype=torch.float64)
+    trust_hints(d, h, 3.0).sum().backward()
+    assert d.grad.flatten().tolist() == [1.0, 1.0, 0.0]  # the last pixel took the hint
+    assert torch.autograd.gradcheck(lambda x: trust_hints(x, h, 3.0), (d.detach().requires_grad_(),))
+
+
+@pytest.mark.parametrize(("hints", "tolerance", "words"), [
+    (torch.zeros(1, 1, 4, 4), 3.0, "must have the shape of disparity"),
+    (torch.zeros(1, 1, 4, 5), -1.0, "tolerance must be a number of pixels >= 0"),
+    (torch.zeros(1, 1, 4, 5), True, "tolerance must be a number of pixels >= 0"),
+    (torch.zeros(1, 1, 4, 5, dtype=torch.int64), 3.0, "hints"),
+])
+def test_bad_arguments_are_clear_errors(hints, tolerance, words):
+    with pytest.raises((ValueError, TypeError), match=words):
+        trust_hints(torch.zeros(1, 1, 4, 5), hints, tolerance)
+
+
+def _guided(**kwargs):
+    torch.manual_seed(0)
+    return Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, decoder={"channels": 32, "min_channels": 4},
+                  matching=TINY_MATCHING, guidance={"sgbm": {"num_disparities": 16}}, **kwargs)
+
+
+def test_the_network_takes_the_hints_where_it_disagrees_at_inference_only():
+    pytest.importorskip("cv2")
+    plain, trusting = _guided().eval(), _guided(trust_hints=0.0).eval()
+    trusting.load_state_dict(plain.state_dict())
+    texture = torch.rand(1, 3, 40, 72, generator=torch.Generator().manual_seed(1))
+    pair = torch.stack([texture[..., 8:], texture[..., :-8]], dim=1)  # the right view 8 px to the left
+    with torch.no_grad():
+        hints = plain._hints(pair)
+        own, out = plain(pair), trusting(pair)
+    valid = hints.isfinite()
+    assert valid.float().mean() > 0.3  # the matcher finds the shift on most of the texture
+    torch.testing.assert_close(out[valid], hints[valid])
+    torch.testing.assert_close(out[~valid], own[~valid])
+    assert not torch.allclose(own[valid], hints[valid], atol=0.5)  # an untrained network: the hints changed it
+    trusting.train()
+    plain.train()
+    with torch.no_grad():
+        torch.manual_seed(2)
+        a = trusting.sequence(pair)[-1]
+        torch.manual_seed(2)
+        b = plain.sequence(pair)[-1]
+    torch.testing.assert_close(a, b)  # training sees the network's own output
+
+
+def test_the_option_is_checked():
+    with pytest.raises(ValueError, match="trust_hints must be a number of pixels >= 0"):
+        _guided(trust_hints=-2.0)
+    with pytest.raises(ValueError, match="trust_hints needs guidance"):
+        Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, matching=TINY_MATCHING, trust_hints=3.0)
