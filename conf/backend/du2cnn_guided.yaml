@@ -9,7 +9,7 @@ scale: null            # resolution the network runs at, relative to the input (
 width: null            # instead of scale: the width in pixels it runs at
 max_disparity: null    # the largest disparity the images hold, if above the network's 96 px
 hints: true
-trust_hints: 3.0       # where a hint is valid and the network departs from it by more than this (px), take the hint;
+trust_hints: 2.0       # where a hint is valid and the network departs from it by more than this (px), take the hint;
                        #   null: the network's own output. Chosen on held-out procedural scenes (docs/learned_stereo.md)
 optimize:                # inference transforms of the loaded network (mestereo.models.inference.optimize_for_inference),
   channels_last: true    #   the disparities the same within float tolerance (docs/speed_network.md)
