@@ -7,7 +7,10 @@ from hypothesis.extra.numpy import arrays
 
 from mestereo.fusion.masks import all_finite, any_over, finite
 
-SPECIAL = st.sampled_from([float("nan"), float("inf"), -float("inf"), 0.0, -0.0, 1e38, -1e-45, 3.0])
+# values exactly representable in float32 (hypothesis refuses an element that the array's dtype changes): a large
+# finite one and the smallest subnormal
+SPECIAL = st.sampled_from([float("nan"), float("inf"), -float("inf"), 0.0, -0.0, float(np.float32(1e38)),
+                           float(np.float32(-1e-45)), 3.0])
 
 
 @settings(max_examples=60, deadline=None)
