@@ -61,6 +61,7 @@ def run_app(name: str, args: Sequence[str]) -> int:
         return done.code if isinstance(done.code, int) else (0 if done.code is None else 1)
     except KeyboardInterrupt:
         sys.stderr.write(f"{prog}: interrupted\n")
+        forget_unhandled_interrupt()
         return 130
     except Exception as error:
         message = error_message(error)
@@ -93,7 +94,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         # interrupted, and the app has said what it kept: a second Ctrl-C while the process winds down
         # must not turn the clean exit into a death by signal
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        forget_unhandled_interrupt()
     return status
 
 

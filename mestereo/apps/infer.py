@@ -166,6 +166,6 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    from mestereo.apps.cli import run_app
+    from mestereo.apps.cli import main as cli_main
 
-    raise SystemExit(run_app("infer", sys.argv[1:]))
+    raise SystemExit(cli_main(["infer", *sys.argv[1:]]))

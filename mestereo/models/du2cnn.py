@@ -15,7 +15,7 @@ from mestereo._checks import check_float, check_range, check_shape, check_tensor
 from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
-from mestereo.models.guidance import drop_hints, trust_hints
+from mestereo.models.guidance import check_tolerance, drop_hints, trust_hints
 from mestereo.models.matching_head import MatchingHead
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
 from mestereo.models.padding import crop_to, pad_to_multiple
@@ -83,7 +83,7 @@ class Du2CNN(nn.Module):
             with no hints at all (as in training with probability ``none``).
         trust_hints: (with hints, at inference) where a hint is valid and the output departs from it by more
             than this many pixels, the output takes the hint (:func:`~mestereo.models.guidance.trust_hints`);
-            ``None``: the network's output as it is. Training never applies it.
+            ``None``: the network's output as it is. Training never applies it, nor does ``hints=False``.
 
     Example:
         >>> net = Du2CNN(
@@ -148,12 +148,9 @@ class Du2CNN(nn.Module):
             if options:
                 raise ValueError(f"unknown guidance options {sorted(options)}; known: sgbm, keep, none")
         self.hints = bool(hints)
-        if trust_hints is not None and (isinstance(trust_hints, bool) or not isinstance(trust_hints, int | float)
-                                        or not trust_hints >= 0):
-            raise ValueError(f"trust_hints must be a number of pixels >= 0 or None, got {trust_hints!r}")
         if trust_hints is not None and guidance is None:
             raise ValueError("trust_hints needs guidance (a network that takes hints)")
-        self.trust_hints = None if trust_hints is None else float(trust_hints)
+        self.trust_hints = None if trust_hints is None else check_tolerance(trust_hints, "trust_hints")
         if cost_head is not None:
             options = _plain(cost_head)
             level = int(options.pop("level", 1))

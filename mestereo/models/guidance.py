@@ -58,7 +58,8 @@ def trust_hints(disparity: torch.Tensor, hints: torch.Tensor, tolerance: float) 
     The network refines the hints it agrees with and keeps its own value where there is none; where the two
     disagree by more than ``tolerance`` the left-right-checked classical match wins. The hints reach the
     network pooled to 1/4 of the resolution, which blends both sides of a depth edge; this keeps their full
-    resolution. ``(B, 1, H, W)`` both, NaN = no hint; returns ``(B, 1, H, W)``.
+    resolution. ``(B, 1, H, W)`` both, a hint that is not finite = no hint (a NaN of the network stays NaN);
+    returns ``(B, 1, H, W)`` in the wider of the two dtypes.
 
     Example:
         >>> d = torch.tensor([[[[10.0, 10.0, 10.0]]]])
@@ -72,7 +73,17 @@ def trust_hints(disparity: torch.Tensor, hints: torch.Tensor, tolerance: float) 
         raise ValueError(f"hints {tuple(hints.shape)} must have the shape of disparity {tuple(disparity.shape)}")
     check_float(disparity, "disparity")
     check_float(hints, "hints")
-    if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not tolerance >= 0:
-        raise ValueError(f"tolerance must be a number of pixels >= 0, got {tolerance!r}")
-    hints = hints.to(disparity.dtype)
-    return torch.where((disparity - hints).abs() > tolerance, hints, disparity)
+    check_tolerance(tolerance, "tolerance")
+    # the wider of the two dtypes: a bfloat16 output (autocast) must not round the hints it takes
+    dtype = torch.promote_types(disparity.dtype, hints.dtype)
+    disparity, hints = disparity.to(dtype), hints.to(dtype)
+    return torch.where(hints.isfinite() & ((disparity - hints).abs() > tolerance), hints, disparity)
+
+
+def check_tolerance(value: object, name: str) -> float:
+    """``value`` as a tolerance in pixels: a real number ``>= 0`` (``TypeError`` / ``ValueError`` otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name} must be a number of pixels, got {type(value).__name__} {value!r}")
+    if not value >= 0:
+        raise ValueError(f"{name} must be a number of pixels >= 0, got {value!r}")
+    return float(value)

@@ -60,9 +60,8 @@ def read_info(weights: str | PathLike | None = None) -> dict:
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
                       width: int | None = None, map_location: str | torch.device = "cpu",
-                      hints: bool | None = None, trust_hints: float | None = None,
-                      max_disparity: float | None = None,
-                      optimize: bool | Mapping[str, Any] = False) -> nn.Module:
+                      hints: bool | None = None, max_disparity: float | None = None,
+                      optimize: bool | Mapping[str, Any] = False, trust_hints: float | None = None) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -80,9 +79,6 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         map_location: device of the weights.
         hints: for a network trained with ``guidance``: run its classical matcher and use the hints
             (``True``), or run the same weights without any (``False``); ``None`` keeps the recorded setting.
-        trust_hints: for a network trained with ``guidance``: where a hint is valid and the output departs
-            from it by more than this many pixels, take the hint (``Du2CNN(trust_hints=...)``); ``None``: the
-            network's output as it is.
         max_disparity: the largest disparity (input pixels) the images hold, for a network with a
             matching head: above the range its cost volume covers (``matching.max_disparity``), the
             network runs at ``range / max_disparity`` of the input size, so that large captures stay
@@ -91,6 +87,10 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             to the loaded network: ``True`` (its defaults), ``False`` (none), or a mapping of its options
             (``channels_last``, ``fold_batchnorm``, ``bf16``). The architecture and the weights file are
             untouched; the disparities stay the same within float tolerance (except with ``bf16``).
+        trust_hints: for a network trained with ``guidance``: where a hint is valid and the output departs
+            from it by more than this many pixels, take the hint (``Du2CNN(trust_hints=...)``; without hints it
+            does nothing); ``None``, the default here: the network's output as it is. The ``du2cnn_guided``
+            preset sets 2.
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.

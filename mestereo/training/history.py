@@ -16,6 +16,7 @@ from typing import Any
 import torch
 
 CHUNKS = "chunks.json"
+INIT = "init.json"  # what train.init started the run from (mestereo.training.warm_start)
 
 
 def machine() -> dict[str, Any]:
@@ -36,6 +37,21 @@ def read_chunks(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
     """The chunks recorded in ``run_dir`` (an empty list when none were)."""
     path = Path(run_dir) / CHUNKS
     return json.loads(path.read_text()) if path.is_file() else []
+
+
+def write_init(run_dir: str | os.PathLike, record: dict[str, Any]) -> None:
+    """Keep the record of the weights a run started from (``train.init``) in ``run_dir``."""
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    path = Path(run_dir) / INIT
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def read_init(run_dir: str | os.PathLike) -> dict[str, Any] | None:
+    """The record :func:`write_init` kept in ``run_dir`` (``None`` for a run that started untrained)."""
+    path = Path(run_dir) / INIT
+    return json.loads(path.read_text()) if path.is_file() else None
 
 
 def _now() -> str:

@@ -39,8 +39,8 @@ from mestereo.evaluation.scene import run_scene
 from mestereo.evaluation.scoring import scene_rows, summarize
 from mestereo.evaluation.tables import SUMMARY_COLUMNS, results_markdown, write_csv
 from mestereo.losses import sequence_loss
-from mestereo.models.checkpoint import latest, load_state_dict_strict, read_state_dict
-from mestereo.models.pretrained import config_path_for, read_run, shipped
+from mestereo.models.checkpoint import latest
+from mestereo.models.pretrained import config_path_for
 from mestereo.training import checkpoint as ckpt
 from mestereo.training import history
 from mestereo.training.augment import AugmentedStereo, collate
@@ -62,6 +62,7 @@ from mestereo.training.guards import (
     ignore_stop_signals,
     stop_on_signals,
 )
+from mestereo.training.warm_start import start_from
 
 METRICS = "metrics.csv"
 COLUMNS = ["step", "epoch", "loss", "l1", "ssim", "grad", "fused_loss", "sequence_loss", "epe", "bad3", "lr",
@@ -182,40 +183,16 @@ def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any]
     return state, folder
 
 
-def init_backend(cfg: DictConfig, model: nn.Module, log) -> None:
-    """``train.init``: start the backend from trained weights (a shipped name, a ``.safetensors`` / ``.pt``
-    file, or a run folder's newest checkpoint), with this run's fresh optimiser and schedule. Loaded strictly:
-    weights of another architecture are an error that lists the keys. A resumed run has its weights already."""
-    if not cfg.train.get("init"):
-        return
-    if cfg.train.resume:
-        log(f"train.init={cfg.train.init} not loaded: the resumed checkpoint holds the weights")
-        return
+def init_backend(cfg: DictConfig, model: nn.Module, run_dir: Path, context: Context, log) -> None:
+    """``train.init``: a new run's backend starts from trained weights (:mod:`mestereo.training.warm_start`), with
+    this run's fresh optimiser and schedule; the record of those weights goes into ``run_dir`` for the export."""
     try:
-        path = shipped(str(cfg.train.init))
-        if path.is_dir():
-            _, state, source = read_run(path)
-        else:
-            state, source = read_state_dict(path), str(path)
-        load_state_dict_strict(model.backend, state, source=source)
+        record, source = start_from(str(cfg.train.init), model.backend)
     except (FileNotFoundError, ValueError) as error:
         raise UserError(f"train.init={cfg.train.init}: {error}") from error
+    if context.main:
+        history.write_init(run_dir, record)
     log(f"backend started from {source}")
-
-
-def init_record(cfg: DictConfig) -> dict[str, Any] | None:
-    """What ``train.init`` started from, for the exported JSON: the name, and the steps and chunks recorded
-    with those weights (so that the lineage of a fine-tuned network stays in its JSON)."""
-    if not cfg.train.get("init"):
-        return None
-    path = shipped(str(cfg.train.init))
-    record: dict[str, Any] = {"weights": str(cfg.train.init)}
-    info = config_path_for(path)
-    if path.is_file() and info.is_file():
-        earlier = json.loads(info.read_text())
-        record.update(trained_steps=earlier.get("trained_steps"), chunks=earlier.get("chunks", []),
-                      init=earlier.get("init"))
-    return record
 
 
 def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
@@ -268,7 +245,10 @@ def build(cfg: DictConfig, run_dir: Path, context: Context, log) -> Session:
     optimizer = instantiate(t.optimizer, _convert_="all")(trainable(model))
     scheduler = instantiate(t.scheduler)(optimizer)
     state, resumed_dir = resume_state(cfg, model, log)
-    init_backend(cfg, model, log)
+    if t.get("init") and state is not None:
+        log(f"train.init={t.init} not loaded: the resumed checkpoint holds the weights")
+    elif t.get("init"):
+        init_backend(cfg, model, run_dir, context, log)
     start = 0
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
@@ -536,7 +516,7 @@ def export_backend(cfg: DictConfig, model: nn.Module, path: str | os.PathLike, s
         "data": OmegaConf.to_container(cfg.data, resolve=True),
         "seed": int(cfg.seed),
         "chunks": history.read_chunks(run_dir) if run_dir is not None else [],
-        "init": init_record(cfg),
+        "init": history.read_init(run_dir) if run_dir is not None else None,
         "machine": history.machine(),
     }
     info["train"].pop("eval_data", None)

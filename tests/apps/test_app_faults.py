@@ -157,7 +157,8 @@ def test_sigint_during_evaluate_counts_the_scenes_on_disk_and_the_rerun_continue
     assert len(rows) == 6 * len([r for r in rows if r["scene"] == "S0"])  # every scene once
 
 
-def test_an_interrupt_raised_inside_string_code_still_exits_with_130(tmp_path):
+@pytest.mark.parametrize("entry", ["main(['interrupted'])", "run_app('interrupted', [])"])
+def test_an_interrupt_raised_inside_string_code_still_exits_with_130(tmp_path, entry):
     # the interrupt leaves code compiled from a string (as a namedtuple or dataclass being built during a lazy
     # import does), which makes CPython end a `python -m` run by SIGINT unless the mark is cleared
     import subprocess
@@ -171,7 +172,7 @@ def test_an_interrupt_raised_inside_string_code_still_exits_with_130(tmp_path):
     (tmp_path / "run_interrupted.py").write_text(
         "import sys\nfrom mestereo.apps import cli\n\n"
         "cli.APPS['interrupted'] = ('interrupted_app', 'raises KeyboardInterrupt inside eval')\n"
-        "sys.exit(cli.main(['interrupted']))\n"
+        f"sys.exit(cli.{entry})\n"
     )
     env = {**command_environment(), "PYTHONPATH": str(tmp_path)}
     done = subprocess.run([sys.executable, "-m", "run_interrupted"], cwd=tmp_path, env=env,

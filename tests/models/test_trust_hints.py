@@ -19,6 +19,14 @@ def test_by_hand_the_tolerance_is_exclusive_and_missing_hints_keep_the_network()
     assert trust_hints(d, h, 0.0).flatten().tolist() == [13.0, 13.5, 6.0, 10.0, pytest.approx(10.2)]
 
 
+def test_infinite_hints_count_as_none_and_a_narrow_output_takes_the_hint_at_full_precision():
+    d = torch.full((1, 1, 1, 3), 10.0)
+    h = torch.tensor([float("inf"), -float("inf"), 90.37]).view(1, 1, 1, 3)
+    assert trust_hints(d, h, 2.0).flatten().tolist() == [10.0, 10.0, pytest.approx(90.37)]
+    out = trust_hints(d.to(torch.bfloat16), h, 2.0)
+    assert out.dtype == torch.float32 and out.flatten()[2].item() == h.flatten()[2].item()
+
+
 def test_gradient_flows_to_the_network_where_it_is_kept_and_gradcheck_float64():
     d = torch.tensor([[[[1.0, 5.0, 9.0]]]], dtype=torch.float64, requires_grad=True)
     h = torch.tensor([[[[1.5, NAN, 2.0]]]], dtype=torch.float64)
@@ -30,7 +38,7 @@ def test_gradient_flows_to_the_network_where_it_is_kept_and_gradcheck_float64():
 @pytest.mark.parametrize(("hints", "tolerance", "words"), [
     (torch.zeros(1, 1, 4, 4), 3.0, "must have the shape of disparity"),
     (torch.zeros(1, 1, 4, 5), -1.0, "tolerance must be a number of pixels >= 0"),
-    (torch.zeros(1, 1, 4, 5), True, "tolerance must be a number of pixels >= 0"),
+    (torch.zeros(1, 1, 4, 5), True, "tolerance must be a number of pixels, got bool"),
     (torch.zeros(1, 1, 4, 5, dtype=torch.int64), 3.0, "hints"),
 ])
 def test_bad_arguments_are_clear_errors(hints, tolerance, words):
@@ -71,5 +79,7 @@ def test_the_network_takes_the_hints_where_it_disagrees_at_inference_only():
 def test_the_option_is_checked():
     with pytest.raises(ValueError, match="trust_hints must be a number of pixels >= 0"):
         _guided(trust_hints=-2.0)
+    with pytest.raises(TypeError, match="trust_hints must be a number of pixels, got str"):
+        _guided(trust_hints="2")
     with pytest.raises(ValueError, match="trust_hints needs guidance"):
         Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, matching=TINY_MATCHING, trust_hints=3.0)
