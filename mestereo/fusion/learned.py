@@ -263,9 +263,18 @@ def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         >>> w.flatten()
         tensor([0.5000, 0.0000, 0.5000])
     """
+    if _all_true(valid):
+        return logits.softmax(1)  # no hole (a dense matcher): the masks change nothing
     # a pixel without any valid exposure gets equal logits (0): 1 / N after the softmax
     masked = logits.masked_fill(~valid, float("-inf")).masked_fill_(~any_over(valid, 1, keepdim=True), 0.0)
     return masked.softmax(1)
+
+
+def _all_true(mask: torch.Tensor) -> bool:
+    """Whether a boolean mask holds no False (an eager shortcut; a traced graph answers False)."""
+    if torch.compiler.is_compiling() or mask.is_meta or mask.numel() == 0:
+        return False
+    return bool(mask.view(torch.uint8).amin())
 
 
 def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
@@ -277,6 +286,9 @@ def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Ten
         >>> weighted_mean(d, torch.tensor([0.5, 0.0, 0.5]).view(1, 3, 1, 1, 1)).item()
         4.0
     """
+    if all_finite(disparities):  # no hole (a dense matcher): the masks change nothing
+        total = weights.sum(1)
+        return (weights * disparities).sum(1) / total.masked_fill(total <= 0, 1.0)
     valid = finite(disparities)
     w = weights.masked_fill(~valid, 0.0)
     total = w.sum(1)

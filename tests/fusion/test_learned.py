@@ -143,6 +143,25 @@ def test_masked_softmax_against_hand_values():
     torch.testing.assert_close(masked_softmax(logits, valid).flatten(), e / e.sum())
 
 
+@pytest.mark.parametrize("holes", [0.0, 0.3])
+def test_the_no_hole_shortcuts_equal_the_masked_formulas_bit_for_bit(holes):
+    # a dense matcher (SGBM + WLS, the apps' default) takes the shortcuts; with holes the masked path runs
+    g = torch.Generator().manual_seed(3)
+    d = 5 + 50 * torch.rand(2, 3, 1, 9, 11, generator=g)
+    d[torch.rand(d.shape, generator=g) < holes] = NAN
+    logits, valid = torch.randn(d.shape, generator=g), d.isfinite()
+    reference_w = logits.masked_fill(~valid, float("-inf")).masked_fill(~valid.any(1, keepdim=True), 0.0).softmax(1)
+    w = masked_softmax(logits, valid)
+    assert torch.equal(w, reference_w)
+    wm = w.masked_fill(~valid, 0.0)
+    total = wm.sum(1)
+    reference = ((wm * d.nan_to_num(0.0)).sum(1) / total.masked_fill(total <= 0, 1.0)).masked_fill(
+        ~valid.any(1), NAN)
+    torch.testing.assert_close(weighted_mean(d, w), reference, rtol=0, atol=0, equal_nan=True)
+    zero = torch.zeros_like(w)  # no weight anywhere: the total's guard keeps the result finite
+    assert weighted_mean(d.nan_to_num(1.0), zero).eq(0).all()
+
+
 def test_stack_median_and_weighted_mean_hand_values():
     d = torch.tensor([1.0, NAN, 3.0, 10.0, 20.0, 30.0]).view(2, 1, 1, 1, 3)
     torch.testing.assert_close(stack_median(d).flatten(), torch.tensor([1.0, 20.0]))
