@@ -31,7 +31,7 @@ from torch import nn
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
 from mestereo.fusion.disparity_fusion import _check_inputs
 from mestereo.fusion.holes import fill_across_exposures, fill_holes
-from mestereo.fusion.masks import all_finite, any_over, finite
+from mestereo.fusion.masks import all_finite, all_true, any_over, finite
 from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
 from mestereo.fusion.parameters import check_real
 from mestereo.fusion.weights import weighted_median
@@ -263,18 +263,11 @@ def masked_softmax(logits: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         >>> w.flatten()
         tensor([0.5000, 0.0000, 0.5000])
     """
-    if _all_true(valid):
+    if all_true(valid):
         return logits.softmax(1)  # no hole (a dense matcher): the masks change nothing
     # a pixel without any valid exposure gets equal logits (0): 1 / N after the softmax
     masked = logits.masked_fill(~valid, float("-inf")).masked_fill_(~any_over(valid, 1, keepdim=True), 0.0)
     return masked.softmax(1)
-
-
-def _all_true(mask: torch.Tensor) -> bool:
-    """Whether a boolean mask holds no False (an eager shortcut; a traced graph answers False)."""
-    if torch.compiler.is_compiling() or mask.is_meta or mask.numel() == 0:
-        return False
-    return bool(mask.view(torch.uint8).amin())
 
 
 def weighted_mean(disparities: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:

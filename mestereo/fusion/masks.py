@@ -38,6 +38,19 @@ def any_over(mask: torch.Tensor, dim: int, keepdim: bool = False) -> torch.Tenso
     return mask.view(torch.uint8).amax(dim, keepdim=keepdim).view(torch.bool)
 
 
+def all_true(mask: torch.Tensor) -> bool:
+    """Whether a boolean mask holds no False: an eager shortcut, the minimum of its bytes; traced graphs, meta
+    and empty tensors answer False, which sends them down the general (mask-aware) path.
+
+    Example:
+        >>> all_true(torch.tensor([True, True])), all_true(torch.tensor([True, False]))
+        (True, False)
+    """
+    if torch.compiler.is_compiling() or mask.is_meta or mask.numel() == 0:
+        return False
+    return bool(mask.view(torch.uint8).amin())
+
+
 def all_finite(x: torch.Tensor) -> bool:
     """Whether ``x`` has no NaN or inf: an eager shortcut, one reduction; traced graphs and meta tensors
     answer False, which sends them down the general (mask-aware) path.

@@ -112,14 +112,11 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     config = dict(info["du2cnn"])
     if config.get("mono"):
         config["mono"] = {**config["mono"], "checkpoint": None}  # the clue network's weights are in the file
-    if hints is not None:
-        if not config.get("guidance"):
-            raise ValueError(f"hints={hints}: the network of {source} was trained without guidance")
-        config["hints"] = bool(hints)
-    if trust_hints is not None:
-        if not config.get("guidance"):
-            raise ValueError(f"trust_hints={trust_hints}: the network of {source} was trained without guidance")
-        config["trust_hints"] = trust_hints
+    for key, value in (("hints", None if hints is None else bool(hints)), ("trust_hints", trust_hints)):
+        if value is not None:
+            if not config.get("guidance"):
+                raise ValueError(f"{key}={value}: the network of {source} was trained without guidance")
+            config[key] = value
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
     net.to(map_location).eval()

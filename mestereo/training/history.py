@@ -42,10 +42,7 @@ def read_chunks(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
 def write_init(run_dir: str | os.PathLike, record: dict[str, Any]) -> None:
     """Keep the record of the weights a run started from (``train.init``) in ``run_dir``."""
     Path(run_dir).mkdir(parents=True, exist_ok=True)
-    path = Path(run_dir) / INIT
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    tmp.replace(path)
+    _write_json(Path(run_dir) / INIT, record)
 
 
 def read_init(run_dir: str | os.PathLike) -> dict[str, Any] | None:
@@ -74,7 +71,11 @@ def end_chunk(run_dir: str | os.PathLike, step: int, reason: str) -> None:
 
 
 def _write(run_dir: str | os.PathLike, chunks: list[dict[str, Any]]) -> None:
-    path = Path(run_dir) / CHUNKS
+    _write_json(Path(run_dir) / CHUNKS, chunks)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    """``data`` as JSON at ``path``, through a temporary file moved into place."""
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(chunks, indent=2) + "\n")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
     tmp.replace(path)

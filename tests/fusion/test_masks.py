@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mestereo.fusion.masks import all_finite, any_over, finite
+from mestereo.fusion.masks import all_finite, all_true, any_over, finite
 
 # values exactly representable in float32 (hypothesis refuses an element that the array's dtype changes): a large
 # finite one and the smallest subnormal
@@ -53,3 +53,12 @@ def test_all_finite_is_false_for_meta_and_an_overflowing_sum():
     assert not all_finite(torch.tensor([float("nan"), 1.0]))
     assert not all_finite(torch.tensor([3e38, 3e38]))  # finite values whose sum overflows: the general path
     assert all_finite(torch.zeros(2, 2))
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.bool_, st.tuples(st.integers(1, 3), st.integers(1, 5)), elements=st.booleans()))
+def test_all_true_equals_all(m):
+    mask = torch.from_numpy(m)
+    assert all_true(mask) == bool(mask.all())
+    assert all_true(mask[:, ::2]) == bool(mask[:, ::2].all())  # a strided view
+    assert not all_true(torch.ones(0, dtype=torch.bool))  # empty: the general path
