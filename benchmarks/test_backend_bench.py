@@ -14,7 +14,7 @@ run (the hints).
 
 With a CUDA GPU (``torch.cuda.is_available()``) the CUDA rows run too: every backend on the GPU
 (``torch.cuda.synchronize`` around each timed call; the hints' SGBM stays on the CPU) and the whole
-pipeline per stack (``cfg.pipeline``: the apps' default and the learned one), at 741 x 500, at
+pipeline per stack (``cfg.pipeline``: the apps' default, the guided network, and SGBM + WLS), at 741 x 500, at
 1482 x 1000 and at Middlebury full size 2964 x 2000 (the sample upsampled: speed does not depend on
 the content). Without a GPU they are skipped.
 """
@@ -38,10 +38,10 @@ from mestereo.stereo.sgbm import SGBMStereo
 THREADS = 2
 ROUNDS = 5
 BACKENDS = {
-    "sgbm_wls": ["backend=sgbm_wls"],  # the apps' default backend (SGBM + OpenCV's left-right WLS filter)
+    "sgbm_wls": ["backend=sgbm_wls"],  # SGBM + OpenCV's left-right WLS filter
     "du2cnn": ["backend=du2cnn"],
     "du2cnn_guided_no_hints": ["backend=du2cnn_guided", "backend.hints=false"],
-    "du2cnn_guided": ["backend=du2cnn_guided"],
+    "du2cnn_guided": ["backend=du2cnn_guided"],  # the apps' default backend
 }
 CUDA_SIZES = ((500, 741), (1000, 1482), (2000, 2964))
 
@@ -142,9 +142,9 @@ def test_backends_cuda(benchmark, pairs, size):
 @pytest.mark.parametrize("size", CUDA_SIZES, ids=lambda s: f"{s[1]}x{s[0]}")
 def test_pipeline_per_stack_cuda(benchmark, pairs, size):
     """The whole pipeline (``cfg.pipeline``: backend, right views when the fusion needs them, fusion) per
-    3-exposure stack on the GPU: the apps' default and the learned backend."""
+    3-exposure stack on the GPU: the apps' default (the guided network) and SGBM + WLS."""
     stack = _resized(pairs[:3], size)[None].to("cuda")  # (1, 3, 2, 3, H, W): the three left pairs
-    pipelines = {"default": [], "du2cnn_guided": ["backend=du2cnn_guided"]}
+    pipelines = {"default": [], "sgbm_wls": ["backend=sgbm_wls"]}
     built = {name: instantiate(compose(o).pipeline).to("cuda").eval() for name, o in pipelines.items()}
     for fn in built.values():
         for _ in range(2):

@@ -3,7 +3,8 @@
 # confidence-aware fusion; fusion=fixed gives the paper's.
 defaults:
   - method
-  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS (docs/fusion.md); fusion=fixed gives the paper's
+  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS, chosen for the default backend too
+                                       #   (docs/fusion.md); fusion=fixed gives the paper's
   - _self_
 
 demo:

@@ -6,7 +6,8 @@
 defaults:
   - method
   - hdr: debevec  # the left view's radiance map (fused_radiance.hdr/.exr/.png); hdr=robertson merges with Robertson's
-  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS (docs/fusion.md); fusion=fixed gives the paper's
+  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS, chosen for the default backend too
+                                       #   (docs/fusion.md); fusion=fixed gives the paper's
   - override data: folder
   - _self_
 

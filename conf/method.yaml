@@ -2,7 +2,8 @@
 # fusion (the pipeline), the image fusion, the data, and the optional test-time adaptation.
 defaults:
   - base
-  - backend: sgbm_wls    # OpenCV SGBM + WLS, the most accurate on real scenes (README); backend=du2cnn: the network
+  - backend: du2cnn_guided  # the learned network with SGBM's hints, the most accurate on real scenes (README);
+                            #   backend=sgbm_wls: OpenCV SGBM + WLS, several times faster on a CPU (docs/speed_network.md)
   - fusion: fixed
   - image_fusion: mertens
   - data: sample

@@ -2,7 +2,8 @@
 # edges, docs/learned_stereo.md), shipped as mestereo/weights/du2cnn_sharp.safetensors, given OpenCV SGBM's
 # left-right-checked disparity as sparse hints (Guided Stereo Matching). Its cost volume covers 0-96 px and
 # it runs on the input as it is; backend.max_disparity=<px> runs it smaller when the disparities go further.
-# backend.hints=false runs the same weights without hints; backend.trust_hints=null shows the network's own output.
+# backend.hints=false runs the same weights without hints; backend.trust_hints=null backend.holes=null shows the
+# network's own output.
 _target_: mestereo.models.pretrained.pretrained_du2cnn
 weights: du2cnn_sharp  # a shipped name (mestereo/weights/<name>.safetensors), a .safetensors file, or a train run folder
 scale: null            # resolution the network runs at, relative to the input (null or 1: as it is)
@@ -11,6 +12,10 @@ max_disparity: null    # the largest disparity the images hold, if above the net
 hints: true
 trust_hints: 2.0       # where a hint is valid and the network departs from it by more than this (px), take the hint;
                        #   null: the network's own output. Chosen on held-out procedural scenes (docs/learned_stereo.md)
+holes: background      # where SGBM left a hole: the farther of the nearest hints left and right on the row; cap: the
+                       #   network's output, no nearer than that; null: the network's output. Chosen there too
+holes_window: 31       # the rows (odd) over which that background is the median (a stray hint draws no streak);
+                       #   chosen there among 1, 9, 31
 optimize:                # inference transforms of the loaded network (mestereo.models.inference.optimize_for_inference),
   channels_last: true    #   the disparities the same within float tolerance (docs/speed_network.md)
   fold_batchnorm: false  # BatchNorm is folded into the convolutions on the fly in inference anyway; folding the

@@ -15,7 +15,14 @@ from mestereo._checks import check_float, check_range, check_shape, check_tensor
 from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
-from mestereo.models.guidance import check_tolerance, drop_hints, trust_hints
+from mestereo.models.guidance import (
+    check_hole_rule,
+    check_tolerance,
+    check_window,
+    drop_hints,
+    fill_hint_holes,
+    trust_hints,
+)
 from mestereo.models.matching_head import MatchingHead
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
 from mestereo.models.padding import crop_to, pad_to_multiple
@@ -84,6 +91,12 @@ class Du2CNN(nn.Module):
         trust_hints: (with hints, at inference) where a hint is valid and the output departs from it by more
             than this many pixels, the output takes the hint (:func:`~mestereo.models.guidance.trust_hints`);
             ``None``: the network's output as it is. Training never applies it, nor does ``hints=False``.
+        holes: (with hints, at inference) where the matcher left a hole: ``"cap"``, the output is never nearer
+            than the background of its row (the farther of the nearest hints left and right), ``"background"``,
+            it is that background (:func:`~mestereo.models.guidance.fill_hint_holes`); ``None``: the network's
+            output as it is. Training never applies it, nor does ``hints=False``.
+        holes_window: the rows (odd) over which that background is the median, so that a stray hint does not
+            draw a streak.
 
     Example:
         >>> net = Du2CNN(
@@ -109,6 +122,8 @@ class Du2CNN(nn.Module):
         guidance: Mapping[str, Any] | None = None,
         hints: bool = True,
         trust_hints: float | None = None,
+        holes: str | None = None,
+        holes_window: int = 1,
     ) -> None:
         super().__init__()
         if encoder_input not in ENCODER_INPUTS:
@@ -151,6 +166,10 @@ class Du2CNN(nn.Module):
         if trust_hints is not None and guidance is None:
             raise ValueError("trust_hints needs guidance (a network that takes hints)")
         self.trust_hints = None if trust_hints is None else check_tolerance(trust_hints, "trust_hints")
+        if holes is not None and guidance is None:
+            raise ValueError("holes needs guidance (a network that takes hints)")
+        self.holes = None if holes is None else check_hole_rule(holes, "holes")
+        self.holes_window = check_window(holes_window, "holes_window")
         if cost_head is not None:
             options = _plain(cost_head)
             level = int(options.pop("level", 1))
@@ -215,8 +234,11 @@ class Du2CNN(nn.Module):
         last = len(outputs) - 1
         # disparities are >= 0: the output is clamped, the estimates deep supervision sees are not
         outputs = [crop_to(d.clamp(min=0) if i == last else d, h, w).contiguous() for i, d in enumerate(outputs)]
-        if full is not None and self.trust_hints is not None and not self.training:
-            outputs[last] = trust_hints(outputs[last], full, self.trust_hints)
+        if full is not None and not self.training:
+            if self.trust_hints is not None:
+                outputs[last] = trust_hints(outputs[last], full, self.trust_hints)
+            if self.holes is not None:
+                outputs[last] = fill_hint_holes(outputs[last], full, self.holes, self.holes_window)
         return outputs
 
     def _hints(self, pair: torch.Tensor) -> torch.Tensor:

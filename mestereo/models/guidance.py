@@ -80,6 +80,96 @@ def trust_hints(disparity: torch.Tensor, hints: torch.Tensor, tolerance: float) 
     return torch.where(hints.isfinite() & ((disparity - hints).abs() > tolerance), hints, disparity)
 
 
+HOLE_RULES = ("cap", "background")
+
+
+def row_background(hints: torch.Tensor, window: int = 1) -> torch.Tensor:
+    """The background of every hole of ``hints``: the farther (smaller) of the nearest valid hints to its left and
+    to its right on its row, then the median of that over ``window`` rows.
+
+    Where a left-right-checked matcher leaves a hole, the pixel is most often occluded: background that only
+    one camera sees, beside a nearer surface. The background of its row is then the best guess classical
+    stereo has (Hirschmueller's fill of occlusions). A single row's guess follows one stray hint; the median
+    over ``window`` rows centred on the hole (odd, NaN-aware, the edge rows repeated) keeps the rows
+    consistent, and is exact on a surface slanted from top to bottom. ``(B, 1, H, W)`` -> ``(B, 1, H, W)``; a
+    hint that is not finite = none; a valid hint is its own background; NaN where no row of the window has a
+    hint. The median is taken at the holes only (it costs ``window`` values per hole).
+
+    Example:
+        >>> h = torch.tensor([[[[30.0, float("nan"), float("nan"), 10.0, float("nan")]]]])
+        >>> row_background(h).flatten().tolist()
+        [30.0, 10.0, 10.0, 10.0, 10.0]
+    """
+    check_tensor(hints, "hints")
+    check_shape(hints, "hints", "B,1,H,W")
+    check_float(hints, "hints")
+    window = check_window(window, "window")
+    background = torch.fmin(_nearest_on_row(hints), _nearest_on_row(hints.flip(-1)).flip(-1))
+    if window == 1:
+        return background
+    hole = ~hints.isfinite()
+    windows = F.pad(background, (0, 0, window // 2, window // 2), mode="replicate").unfold(2, window, 1)
+    return background.masked_scatter(hole, windows[hole].nanmedian(-1).values)
+
+
+def _nearest_on_row(hints: torch.Tensor) -> torch.Tensor:
+    """The value of the nearest valid hint at or left of every pixel (NaN where there is none)."""
+    valid = hints.isfinite()
+    columns = torch.arange(hints.shape[-1], device=hints.device).expand_as(hints)
+    last = torch.where(valid, columns, torch.full_like(columns, -1)).cummax(-1).values
+    values = torch.gather(hints.nan_to_num(0.0, 0.0, 0.0), -1, last.clamp(min=0))
+    return torch.where(last >= 0, values, torch.full_like(values, float("nan")))
+
+
+def fill_hint_holes(disparity: torch.Tensor, hints: torch.Tensor, rule: str = "cap", window: int = 1) -> torch.Tensor:
+    """Where there is no hint, bound or replace ``disparity`` by the background of its row (:func:`row_background`,
+    the median over ``window`` rows).
+
+    A learned matcher spreads the foreground into occlusions (the blob next to a depth edge); the matcher's
+    holes mark them. ``rule="cap"``: the output there is never nearer than the row's background
+    (``min(disparity, background)``), so the network keeps every value that is farther; ``"background"``:
+    the background itself. Pixels with a hint, and rows without any, keep ``disparity``. ``(B, 1, H, W)`` both;
+    returns ``(B, 1, H, W)`` in the wider of the two dtypes.
+
+    Example:
+        >>> d = torch.tensor([[[[30.0, 25.0, 5.0, 10.0]]]])
+        >>> h = torch.tensor([[[[30.0, float("nan"), float("nan"), 10.0]]]])
+        >>> fill_hint_holes(d, h).flatten().tolist()
+        [30.0, 10.0, 5.0, 10.0]
+        >>> fill_hint_holes(d, h, "background").flatten().tolist()
+        [30.0, 10.0, 10.0, 10.0]
+    """
+    check_tensor(disparity, "disparity")
+    check_shape(disparity, "disparity", "B,1,H,W")
+    check_float(disparity, "disparity")
+    if hints.shape != disparity.shape:
+        raise ValueError(f"hints {tuple(hints.shape)} must have the shape of disparity {tuple(disparity.shape)}")
+    rule = check_hole_rule(rule, "rule")
+    background = row_background(hints, window)
+    dtype = torch.promote_types(disparity.dtype, hints.dtype)
+    disparity, background = disparity.to(dtype), background.to(dtype)
+    bound = torch.minimum(disparity, background) if rule == "cap" else background
+    return torch.where(hints.isfinite() | background.isnan(), disparity, bound)
+
+
+def check_hole_rule(value: object, name: str) -> str:
+    """``value`` as one of :data:`HOLE_RULES` (``TypeError`` / ``ValueError`` otherwise)."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be one of {HOLE_RULES}, got {type(value).__name__} {value!r}")
+    if value not in HOLE_RULES:
+        raise ValueError(f"{name} must be one of {HOLE_RULES}, got {value!r}")
+    return value
+
+
+def check_window(value: object, name: str) -> int:
+    """``value`` as a window of rows: an odd ``int >= 1`` (``TypeError`` / ``ValueError`` otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an odd number of rows, got {type(value).__name__} {value!r}")
+    if value < 1 or value % 2 == 0:
+        raise ValueError(f"{name} must be an odd number of rows >= 1, got {value!r}")
+    return value
+
+
 def check_tolerance(value: object, name: str) -> float:
     """``value`` as a tolerance in pixels: a real number ``>= 0`` (``TypeError`` / ``ValueError`` otherwise)."""
     if isinstance(value, bool) or not isinstance(value, int | float):

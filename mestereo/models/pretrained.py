@@ -61,7 +61,8 @@ def read_info(weights: str | PathLike | None = None) -> dict:
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
                       width: int | None = None, map_location: str | torch.device = "cpu",
                       hints: bool | None = None, max_disparity: float | None = None,
-                      optimize: bool | Mapping[str, Any] = False, trust_hints: float | None = None) -> nn.Module:
+                      optimize: bool | Mapping[str, Any] = False, trust_hints: float | None = None,
+                      holes: str | None = None, holes_window: int | None = None) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -91,6 +92,11 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             from it by more than this many pixels, take the hint (``Du2CNN(trust_hints=...)``; without hints it
             does nothing); ``None``, the default here: the network's output as it is. The ``du2cnn_guided``
             preset sets 2.
+        holes: for a network trained with ``guidance``: where the matcher left a hole, ``"cap"`` keeps the output
+            no nearer than the background of its row, ``"background"`` takes that background
+            (``Du2CNN(holes=...)``); ``None``, the default here: the network's output as it is. The
+            ``du2cnn_guided`` preset sets ``"background"``.
+        holes_window: the rows over which that background is the median (``Du2CNN(holes_window=...)``).
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.
@@ -112,7 +118,8 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     config = dict(info["du2cnn"])
     if config.get("mono"):
         config["mono"] = {**config["mono"], "checkpoint": None}  # the clue network's weights are in the file
-    for key, value in (("hints", None if hints is None else bool(hints)), ("trust_hints", trust_hints)):
+    for key, value in (("hints", None if hints is None else bool(hints)), ("trust_hints", trust_hints),
+                       ("holes", holes), ("holes_window", holes_window)):
         if value is not None:
             if not config.get("guidance"):
                 raise ValueError(f"{key}={value}: the network of {source} was trained without guidance")

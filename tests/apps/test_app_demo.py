@@ -25,8 +25,8 @@ VARIANTS = [SHIPPED, "backend=sgbm", "backend=sgbm fusion=fixed", NETWORK]
 
 @pytest.fixture(scope="module", params=VARIANTS)
 def demo(request, tmp_path_factory):
-    """``mestereo demo`` as shipped (SGBM + WLS, the confidence-aware fusion), with plain SGBM, with SGBM and the
-    paper's fusion, and with the trained Du2CNN."""
+    """``mestereo demo`` as shipped (the guided network with SGBM's hints, the learned fusion), with plain SGBM, with
+    SGBM and the paper's fusion, and with the compact Du2CNN."""
     out = tmp_path_factory.mktemp("demo")
     extra = [] if request.param == SHIPPED else request.param.split()
     run = run_app("demo", *extra, f"hydra.run.dir={out}")
@@ -59,7 +59,7 @@ def test_demo_writes_every_file_and_says_where(demo):
     lines = [line for line in (out / "table.md").read_text().splitlines() if line.startswith("|")]
     assert len(lines) == 2 + EXPOSURES + 1  # header, separator, exposures, fused
     assert f"wrote {out}" in run.out
-    title = {SHIPPED: "backend=sgbm_wls, fusion=learned_sgbm_wls",
+    title = {SHIPPED: "backend=du2cnn_guided, fusion=learned_sgbm_wls",
              "backend=sgbm": "backend=sgbm, fusion=learned_sgbm_wls",
              "backend=sgbm fusion=fixed": "backend=sgbm, fusion=fixed",
              NETWORK: "backend=du2cnn, fusion=learned_sgbm_wls"}[variant]
@@ -83,7 +83,7 @@ def test_demo_table_matches_the_written_map_and_the_shipped_ground_truth(demo):
 @pytest.mark.slow
 @pytest.mark.parametrize("demo", VARIANTS[:3], indirect=True)
 def test_fused_beats_every_single_exposure_on_bad2(demo):
-    """With SGBM (with and without WLS), holes counted as bad, for the paper's fusion and the confidence-aware one."""
+    """As shipped and with SGBM, holes counted as bad, for the paper's fusion and the learned one."""
     out, run, _ = demo
     rows = table(out)
     exposures = [v for k, v in rows.items() if k != "fused"]

@@ -350,7 +350,7 @@ def test_the_fill_uses_the_left_images_of_the_weights_it_blends():
 
 
 def test_shipped_presets_compose_and_load():
-    for name in ("learned", "learned_sgbm_wls", "learned_du2cnn"):
+    for name in ("learned", "learned_sgbm_wls", "learned_du2cnn", "learned_du2cnn_guided"):
         fusion = instantiate(compose(["backend=sgbm", f"fusion={name}"]).fusion)
         assert isinstance(fusion, LearnedFusion) and fusion.fill
         info = read_weights_info(compose([f"fusion={name}"]).fusion.weights)

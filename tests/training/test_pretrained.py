@@ -130,5 +130,7 @@ def test_hints_need_a_network_trained_with_guidance():
         pretrained_du2cnn(hints=True)
     with pytest.raises(ValueError, match="trust_hints=3.0: the network of .* was trained without guidance"):
         pretrained_du2cnn(trust_hints=3.0)
+    with pytest.raises(ValueError, match="holes=cap: the network of .* was trained without guidance"):
+        pretrained_du2cnn(holes="cap")
     with pytest.raises(ValueError, match="no matching head"):
         pretrained_du2cnn(max_disparity=200)

@@ -1,0 +1,165 @@
+"""fill_hint_holes: where the matcher left a hole, the guided network's output is bounded by (``cap``) or replaced
+with (``background``) the farther of the nearest hints left and right on the row; elsewhere it stays."""
+
+import math
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_matching_head import TINY_ENCODER, TINY_MATCHING
+
+from mestereo.models import Du2CNN
+from mestereo.models.guidance import fill_hint_holes, row_background
+
+NAN = float("nan")
+
+
+def loop_background(hints: torch.Tensor, window: int = 1) -> torch.Tensor:
+    """The reference: for every pixel, walk left and right along its row to the first finite hint; then, at the
+    holes, the lower middle of the finite values of the ``window`` rows around it (edge rows repeated)."""
+    out = torch.full_like(hints, NAN)
+    b, _, h, w = hints.shape
+    for n in range(b):
+        for i in range(h):
+            row = hints[n, 0, i].tolist()
+            for j in range(w):
+                left = next((v for v in reversed(row[: j + 1]) if math.isfinite(v)), None)
+                right = next((v for v in row[j:] if math.isfinite(v)), None)
+                found = [v for v in (left, right) if v is not None]
+                if found:
+                    out[n, 0, i, j] = min(found)
+    if window == 1:
+        return out
+    median = torch.full_like(out, NAN)
+    for n in range(b):
+        for i in range(h):
+            for j in range(w):
+                if math.isfinite(hints[n, 0, i, j].item()):
+                    median[n, 0, i, j] = hints[n, 0, i, j]
+                    continue
+                rows = [min(max(i + k, 0), h - 1) for k in range(-(window // 2), window // 2 + 1)]
+                values = sorted(v for v in (out[n, 0, r, j].item() for r in rows) if math.isfinite(v))
+                if values:
+                    median[n, 0, i, j] = values[(len(values) - 1) // 2]
+    return median
+
+
+def test_by_hand_the_farther_neighbour_and_rows_without_hints():
+    h = torch.tensor([[NAN, 12.0, NAN, NAN, 40.0, NAN], [NAN] * 6]).view(1, 1, 2, 6)
+    expected = [12.0, 12.0, 12.0, 12.0, 40.0, 40.0]
+    assert row_background(h)[0, 0, 0].tolist() == expected
+    assert row_background(h)[0, 0, 1].isnan().all()
+    d = torch.tensor([[30.0, 11.0, 5.0, 35.0, 41.0, 50.0], [7.0] * 6]).view(1, 1, 2, 6)
+    assert fill_hint_holes(d, h, "cap")[0, 0].tolist() == [[12.0, 11.0, 5.0, 12.0, 41.0, 40.0], [7.0] * 6]
+    assert fill_hint_holes(d, h, "background")[0, 0].tolist() == [[12.0, 11.0, 12.0, 12.0, 41.0, 40.0], [7.0] * 6]
+
+
+def test_infinite_hints_count_as_none_and_a_narrow_output_is_widened():
+    h = torch.tensor([float("inf"), 3.0, -float("inf")]).view(1, 1, 1, 3)
+    assert row_background(h).flatten().tolist() == [3.0, 3.0, 3.0]
+    out = fill_hint_holes(torch.full((1, 1, 1, 3), 9.0, dtype=torch.bfloat16), h, "cap")
+    assert out.dtype == torch.float32 and out.flatten().tolist() == [3.0, 9.0, 3.0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 9), st.floats(0.0, 1.0), st.sampled_from([1, 3, 5]),
+       st.integers(0, 2**31 - 1))
+def test_matches_the_loop_and_the_rules_hold(rows, cols, share, window, seed):
+    g = torch.Generator().manual_seed(seed)
+    hints = torch.rand(2, 1, rows, cols, generator=g) * 50
+    hints[torch.rand(hints.shape, generator=g) >= share] = NAN
+    d = torch.rand(2, 1, rows, cols, generator=g) * 50
+    background = row_background(hints, window)
+    torch.testing.assert_close(background, loop_background(hints, window), equal_nan=True)
+    # a mirrored pair has the mirrored background, an upside-down one the upside-down background
+    torch.testing.assert_close(row_background(hints.flip(-1), window), background.flip(-1), equal_nan=True)
+    if window == 1:
+        torch.testing.assert_close(row_background(hints.flip(-2)), background.flip(-2), equal_nan=True)
+    hole, has = ~hints.isfinite(), background.isfinite()
+    cap, back = fill_hint_holes(d, hints, "cap", window), fill_hint_holes(d, hints, "background", window)
+    for out in (cap, back):
+        assert torch.equal(out[~hole], d[~hole]) and torch.equal(out[~has], d[~has])
+    assert torch.equal(cap[hole & has], torch.minimum(d, background)[hole & has])
+    assert torch.equal(back[hole & has], background[hole & has])
+
+
+def test_the_median_over_rows_removes_a_stray_hint_and_is_exact_on_a_slanted_surface():
+    rows = torch.arange(9.0).view(1, 1, 9, 1) + 20  # the background 20..28 px from top to bottom
+    hints = torch.cat([rows, torch.full((1, 1, 9, 3), NAN), rows + 10], dim=-1)  # a hole, a nearer surface
+    assert row_background(hints, 5)[0, 0, :, 1:4].tolist() == [[r + 20.0] * 3 for r in range(9)]  # the slant kept
+    hints[0, 0, 4, 0] = 2.0  # one stray far match
+    assert row_background(hints)[0, 0, 4, 1:4].tolist() == [2.0] * 3  # a single row follows it
+    wide = row_background(hints, 3)[0, 0, :, 1]
+    assert wide.min() >= 20.0 and wide[4].item() in (23.0, 25.0)  # the median over 3 rows does not
+
+
+def test_gradient_flows_where_the_network_is_kept_and_gradcheck_float64():
+    d = torch.tensor([[[[1.0, 5.0, 9.0, 2.5]]]], dtype=torch.float64, requires_grad=True)
+    h = torch.tensor([[[[1.5, NAN, NAN, 4.0]]]], dtype=torch.float64)
+    fill_hint_holes(d, h, "cap").sum().backward()
+    assert d.grad.flatten().tolist() == [1.0, 0.0, 0.0, 1.0]  # both holes are nearer than the background 1.5
+    assert torch.autograd.gradcheck(lambda x: fill_hint_holes(x, h, "cap"), (d.detach().requires_grad_(),))
+
+
+@pytest.mark.parametrize(("hints", "rule", "words"), [
+    (torch.zeros(1, 1, 4, 4), "cap", "must have the shape of disparity"),
+    (torch.zeros(1, 1, 4, 5), "median", r"rule must be one of \('cap', 'background'\), got 'median'"),
+    (torch.zeros(1, 1, 4, 5), None, "rule must be one of .*, got NoneType"),
+    (torch.zeros(1, 1, 4, 5, dtype=torch.int64), "cap", "hints"),
+])
+def test_bad_arguments_are_clear_errors(hints, rule, words):
+    with pytest.raises((ValueError, TypeError), match=words):
+        fill_hint_holes(torch.zeros(1, 1, 4, 5), hints, rule)
+
+
+@pytest.mark.parametrize(("window", "error", "words"), [
+    (4, ValueError, "window must be an odd number of rows >= 1, got 4"),
+    (0, ValueError, "window must be an odd number of rows >= 1, got 0"),
+    (3.0, TypeError, "window must be an odd number of rows, got float"),
+    (True, TypeError, "window must be an odd number of rows, got bool"),
+])
+def test_a_bad_window_is_a_clear_error(window, error, words):
+    with pytest.raises(error, match=words):
+        row_background(torch.zeros(1, 1, 4, 5), window)
+
+
+def _guided(**kwargs):
+    torch.manual_seed(0)
+    return Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, decoder={"channels": 32, "min_channels": 4},
+                  matching=TINY_MATCHING, guidance={"sgbm": {"num_disparities": 16}}, **kwargs)
+
+
+def test_the_network_takes_the_background_in_the_holes_at_inference_only():
+    pytest.importorskip("cv2")
+    plain, filling = _guided().eval(), _guided(holes="background").eval()
+    filling.load_state_dict(plain.state_dict())
+    texture = torch.rand(1, 3, 40, 72, generator=torch.Generator().manual_seed(1))
+    texture[..., 10:20, :] = 0.5  # a textureless band: the matcher leaves holes there
+    pair = torch.stack([texture[..., 8:], texture[..., :-8]], dim=1)
+    with torch.no_grad():
+        hints = plain._hints(pair)
+        own, out = plain(pair), filling(pair)
+    hole = ~hints.isfinite()
+    background = loop_background(hints)
+    filled = hole & background.isfinite()
+    assert filled.float().mean() > 0.05
+    torch.testing.assert_close(out[filled], background[filled])
+    torch.testing.assert_close(out[~filled], own[~filled])
+    filling.train()
+    plain.train()
+    with torch.no_grad():
+        torch.manual_seed(2)
+        a = filling.sequence(pair)[-1]
+        torch.manual_seed(2)
+        b = plain.sequence(pair)[-1]
+    torch.testing.assert_close(a, b)  # training sees the network's own output
+
+
+def test_the_option_is_checked():
+    with pytest.raises(ValueError, match=r"holes must be one of \('cap', 'background'\), got 'fill'"):
+        _guided(holes="fill")
+    with pytest.raises(ValueError, match="holes_window must be an odd number of rows >= 1, got 2"):
+        _guided(holes="cap", holes_window=2)
+    with pytest.raises(ValueError, match="holes needs guidance"):
+        Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, matching=TINY_MATCHING, holes="cap")
