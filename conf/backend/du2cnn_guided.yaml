@@ -1,14 +1,17 @@
 # The learned backend with hints: the network of conf/model/du2cnn_sharp.yaml (a matching head that keeps
 # edges, docs/learned_stereo.md), shipped as mestereo/weights/du2cnn_sharp.safetensors, given OpenCV SGBM's
 # left-right-checked disparity as sparse hints (Guided Stereo Matching). Its cost volume covers 0-96 px and
-# it runs on the input as it is; backend.max_disparity=<px> runs it smaller when the disparities go further.
+# it runs on the input as it is up to 768 px wide, smaller beyond (max_disparity: auto) or when
+# backend.max_disparity=<px> says the disparities go further.
 # backend.hints=false runs the same weights without hints; backend.trust_hints=null backend.holes=null shows the
 # network's own output.
 _target_: mestereo.models.pretrained.pretrained_du2cnn
 weights: du2cnn_sharp  # a shipped name (mestereo/weights/<name>.safetensors), a .safetensors file, or a train run folder
 scale: null            # resolution the network runs at, relative to the input (null or 1: as it is)
 width: null            # instead of scale: the width in pixels it runs at
-max_disparity: null    # the largest disparity the images hold, if above the network's 96 px
+max_disparity: auto    # the largest disparity the images hold, if above the network's 96 px; auto: the range SGBM
+                       #   takes for the width (W / 8 rounded up to 16: 96 px up to 768 px wide), so larger
+                       #   captures run smaller
 hints: true
 trust_hints: 2.0       # where a hint is valid and the network departs from it by more than this (px), take the hint;
                        #   null: the network's own output. Chosen on held-out procedural scenes (docs/learned_stereo.md)

@@ -23,6 +23,7 @@ import torch
 from torch import nn
 
 from mestereo.errors import UserError
+from mestereo.models.scaled import ScaledStereo
 from mestereo.pipeline import StereoFusionPipeline
 from mestereo.stereo.sgbm import SGBMStereo
 
@@ -175,9 +176,15 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
         raise UserError(f"scene {item.get('name', '?')}: {w}x{h} images ({h * w / 1e6:.1f} Mpx, {n} exposures) "
                         f"need about {need:.1f} GB with backend={backend}, more than infer.max_megapixels={limit} "
                         "allows: run them in tiles (infer.tile=true) or raise infer.max_megapixels")
-    strips = isinstance(pipeline.backend, SGBMStereo)
+    backend = pipeline.backend
+    strips = isinstance(backend, SGBMStereo)
     overlap = STRIP_OVERLAP if strips else int(settings.get("tile_overlap", 160))
     return_freed_memory()
     core = tiled_core(float(limit) * 1e6, w, overlap, strips)
-    tiled = TiledStereo(pipeline.backend, core, overlap, strips=strips)
+    if isinstance(backend, ScaledStereo):
+        # the size a network runs at follows from the whole image (its width sets the disparity range):
+        # scale the whole image, then tile what the network sees
+        tiled = ScaledStereo(TiledStereo(backend.net, core, overlap), backend.scale, backend.width, backend.reach)
+    else:
+        tiled = TiledStereo(backend, core, overlap, strips=strips)
     return StereoFusionPipeline(tiled, pipeline.fusion).train(pipeline.training)

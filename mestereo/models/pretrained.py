@@ -60,7 +60,7 @@ def read_info(weights: str | PathLike | None = None) -> dict:
 
 def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None = None,
                       width: int | None = None, map_location: str | torch.device = "cpu",
-                      hints: bool | None = None, max_disparity: float | None = None,
+                      hints: bool | None = None, max_disparity: float | str | None = None,
                       optimize: bool | Mapping[str, Any] = False, trust_hints: float | None = None,
                       holes: str | None = None, holes_window: int | None = None) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
@@ -83,7 +83,8 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
         max_disparity: the largest disparity (input pixels) the images hold, for a network with a
             matching head: above the range its cost volume covers (``matching.max_disparity``), the
             network runs at ``range / max_disparity`` of the input size, so that large captures stay
-            in range. Multiplies ``scale`` when both are given.
+            in range. Multiplies ``scale`` when both are given. ``"auto"``: per input, the range SGBM takes
+            for its width (``W / 8`` rounded up to 16, :class:`ScaledStereo`'s ``reach``).
         optimize: inference transforms of :func:`~mestereo.models.inference.optimize_for_inference`, applied
             to the loaded network: ``True`` (its defaults), ``False`` (none), or a mapping of its options
             (``channels_last``, ``fold_batchnorm``, ``bf16``). The architecture and the weights file are
@@ -130,13 +131,19 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     if optimize:
         options = {} if optimize is True else dict(optimize)
         net = optimize_for_inference(net, inplace=True, **options)
+    reach = None
     if max_disparity is not None:
-        if not max_disparity > 0:
-            raise ValueError(f"max_disparity must be a positive number of pixels, got {max_disparity}")
         if net.matching is None:
             raise ValueError(f"max_disparity: the network of {source} has no matching head (no fixed range)")
         covered = 4.0 * net.matching.candidates  # the 1/4-resolution volume's reach, in input pixels
-        scale = (1.0 if scale is None else float(scale)) * min(1.0, covered / float(max_disparity))
+        if max_disparity == "auto":
+            reach = covered
+        elif isinstance(max_disparity, bool) or not isinstance(max_disparity, int | float) or not max_disparity > 0:
+            raise ValueError(f"max_disparity must be a positive number of pixels or 'auto', got {max_disparity!r}")
+        else:
+            scale = (1.0 if scale is None else float(scale)) * min(1.0, covered / float(max_disparity))
+    if reach is not None:
+        return ScaledStereo(net, 1.0 if scale is None else float(scale), width, reach=reach).eval()
     if scale is not None and width is None:
         return net if float(scale) == 1 else ScaledStereo(net, float(scale)).eval()
     if width is None and net.disparity_scale is None and net.matching is None:

@@ -9,6 +9,7 @@ from torch import nn
 from mestereo._checks import check_integer
 from mestereo.fusion.parameters import check_real
 from mestereo.models.du2cnn import check_pair
+from mestereo.stereo.sgbm import auto_num_disparities
 
 
 class ScaledStereo(nn.Module):
@@ -24,6 +25,10 @@ class ScaledStereo(nn.Module):
         net: the stereo network, pair ``(B, 2, 3, h, w)`` -> disparity ``(B, 1, h, w)`` in pixels.
         scale: the size it runs at, relative to the input, in (0, 1].
         width: the width in pixels it runs at instead (inputs that are narrower run as they are).
+        reach: the largest disparity (px) the network matches, for a network with a fixed range: each input
+            is taken to hold disparities up to SGBM's default range for its width
+            (:func:`~mestereo.stereo.sgbm.auto_num_disparities`, ``W / 8`` rounded up to 16) and runs at
+            ``reach / range`` of its size (times ``scale``) where that range is larger, as it is otherwise.
 
     Raises:
         TypeError: ``net`` is not a module, ``scale`` not a real number.
@@ -37,9 +42,12 @@ class ScaledStereo(nn.Module):
         tensor(10.)
         >>> ScaledStereo(Shift(), width=10)(torch.rand(1, 2, 3, 20, 30))[0, 0, 0, 0]
         tensor(15.)
+        >>> ScaledStereo(Shift(), reach=96)(torch.rand(1, 2, 3, 8, 1536))[0, 0, 0, 0]  # range 192 px: half size
+        tensor(10.)
     """
 
-    def __init__(self, net: nn.Module, scale: float = 1.0, width: int | None = None) -> None:
+    def __init__(self, net: nn.Module, scale: float = 1.0, width: int | None = None,
+                 reach: float | None = None) -> None:
         super().__init__()
         if not isinstance(net, nn.Module):
             raise TypeError(f"net must be an nn.Module (pair -> disparity), got {type(net).__name__}")
@@ -48,11 +56,16 @@ class ScaledStereo(nn.Module):
         self.net = net
         self.scale = float(scale)
         self.width = None if width is None else check_integer(width, "width")
+        if reach is not None and not check_real(reach, "reach") > 0:
+            raise ValueError(f"reach must be a positive number of pixels, got {reach!r}")
+        self.reach = None if reach is None else float(reach)
 
     def forward(self, pair: torch.Tensor) -> torch.Tensor:
         check_pair(pair)
         b, v, c, h, w = pair.shape
         scale = self.scale if self.width is None else min(1.0, self.width / w)
+        if self.reach is not None:
+            scale *= min(1.0, self.reach / auto_num_disparities(w))
         if scale == 1:
             return self.net(pair)
         size = (max(1, round(h * scale)), max(1, round(w * scale)))

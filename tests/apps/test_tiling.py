@@ -111,6 +111,21 @@ def test_fit_to_memory_refuses_with_the_estimate_or_tiles():
     assert fit_to_memory(pipeline, item, settings, "du2cnn") is pipeline
 
 
+def test_a_scaled_network_is_scaled_from_the_whole_image_then_tiled():
+    from mestereo.models.scaled import ScaledStereo
+
+    inner = Pointwise()
+    pipeline = StereoFusionPipeline(ScaledStereo(inner, reach=96), DisparityFusion()).eval()
+    item = {"stereo": torch.rand(1, 2, 3, 600, 1536), "name": "wide"}  # SGBM's range for 1536 px: 192, half size
+    settings = OmegaConf.create({"max_megapixels": 0.2, "tile": True, "tile_overlap": 32})
+    tiled = fit_to_memory(pipeline, item, settings, "du2cnn_guided")
+    assert isinstance(tiled.backend, ScaledStereo) and isinstance(tiled.backend.net, TiledStereo)
+    assert tiled.backend.reach == 96 and tiled.backend.net.backend is inner
+    with torch.no_grad():
+        tiled.backend(item["stereo"][:1])
+    assert all(h <= 300 and w <= 768 for h, w in inner.windows) and len(inner.windows) > 1  # tiles of the half size
+
+
 def test_tiled_stereo_checks_its_arguments():
     with pytest.raises(TypeError, match="backend"):
         TiledStereo(None, (8, 8), 2)

@@ -32,6 +32,16 @@ def test_scale_one_and_a_wider_width_run_the_network_as_it_is():
     torch.testing.assert_close(ScaledStereo(net, width=100)(pair), net(pair))
 
 
+@pytest.mark.parametrize(("width", "scale", "ratio"),
+                         [(760, 1.0, 1.0), (1536, 1.0, 2.0), (3072, 1.0, 4.0), (1536, 0.5, 4.0)])
+def test_reach_runs_each_input_at_the_size_that_keeps_sgbms_range_for_its_width_in_reach(width, scale, ratio):
+    # SGBM's range for W px: W / 8 rounded up to 16 (96 for 760, 192 for 1536, 384 for 3072); a reach of 96 px
+    pair = torch.full((1, 2, 3, 4, width), 0.5)
+    out = ScaledStereo(MeanShift(), scale, reach=96)(pair)
+    assert out.shape == (1, 1, 4, width)
+    torch.testing.assert_close(out, torch.full_like(out, 2.0 * ratio))
+
+
 def test_gradcheck_float64():
     pair = torch.rand(1, 2, 3, 8, 12, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(ScaledStereo(MeanShift(), 0.5), (pair,), fast_mode=True)
@@ -45,6 +55,8 @@ def test_gradcheck_float64():
     ((MeanShift(), 1.0, 0), ValueError, "width must be a positive integer"),
     ((MeanShift(), 1.0, 2.5), ValueError, "width must be a positive integer"),
     ((lambda pair: pair, 0.5), TypeError, "net must be an nn.Module"),
+    ((MeanShift(), 1.0, None, 0.0), ValueError, "reach must be a positive number of pixels"),
+    ((MeanShift(), 1.0, None, "far"), TypeError, "reach must be a real number"),
 ])
 def test_bad_arguments_are_named(args, error, words):
     with pytest.raises(error, match=words.replace("(", r"\(").replace("]", r"\]")):

@@ -3,6 +3,7 @@ into the architecture its JSON records, that JSON holds the run's chunks, and th
 
 from __future__ import annotations
 
+import pytest
 import torch
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
@@ -44,9 +45,16 @@ def test_it_runs_on_the_input_as_it_is_with_or_without_hints_and_scales_for_larg
     wide = pretrained_du2cnn("du2cnn_sharp", max_disparity=192)  # beyond the 96 px volume: half the size
     assert isinstance(wide, ScaledStereo) and wide.scale == 0.5
     assert not isinstance(pretrained_du2cnn("du2cnn_sharp", max_disparity=64), ScaledStereo)
+    auto = pretrained_du2cnn("du2cnn_sharp", max_disparity="auto")  # SGBM's range for each input's width
+    assert isinstance(auto, ScaledStereo) and auto.reach == 96 and auto.scale == 1
+    with torch.inference_mode():  # 72 px wide: SGBM's range is 16 px, in reach: the network as it is
+        torch.testing.assert_close(auto(pair), net(pair))
+    for bad in (-5, "wide", True):
+        with pytest.raises(ValueError, match="max_disparity must be a positive number of pixels or 'auto'"):
+            pretrained_du2cnn("du2cnn_sharp", max_disparity=bad)
     guided = compose(["backend=du2cnn_guided"]).backend
     assert guided.weights == "du2cnn_sharp" and guided.hints is True and guided.trust_hints == 2.0
-    assert guided.holes == "background" and guided.holes_window == 31
+    assert guided.holes == "background" and guided.holes_window == 31 and guided.max_disparity == "auto"
     assert net.trust_hints is None and pretrained_du2cnn("du2cnn_sharp", trust_hints=3.0).trust_hints == 3.0
     assert net.holes is None and pretrained_du2cnn("du2cnn_sharp", holes="cap").holes == "cap"
     assert pretrained_du2cnn("du2cnn_sharp", holes="cap", holes_window=5).holes_window == 5
