@@ -5,6 +5,7 @@ import math
 
 import pytest
 import torch
+from guided_helpers import assert_training_sees_the_networks_own_output, shifted_pair, tiny_guided
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_matching_head import TINY_ENCODER, TINY_MATCHING
@@ -124,19 +125,13 @@ def test_a_bad_window_is_a_clear_error(window, error, words):
         row_background(torch.zeros(1, 1, 4, 5), window)
 
 
-def _guided(**kwargs):
-    torch.manual_seed(0)
-    return Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, decoder={"channels": 32, "min_channels": 4},
-                  matching=TINY_MATCHING, guidance={"sgbm": {"num_disparities": 16}}, **kwargs)
-
-
 def test_the_network_takes_the_background_in_the_holes_at_inference_only():
     pytest.importorskip("cv2")
-    plain, filling = _guided().eval(), _guided(holes="background").eval()
+    plain, filling = tiny_guided().eval(), tiny_guided(holes="background").eval()
     filling.load_state_dict(plain.state_dict())
     texture = torch.rand(1, 3, 40, 72, generator=torch.Generator().manual_seed(1))
     texture[..., 10:20, :] = 0.5  # a textureless band: the matcher leaves holes there
-    pair = torch.stack([texture[..., 8:], texture[..., :-8]], dim=1)
+    pair = shifted_pair(texture)
     with torch.no_grad():
         hints = plain._hints(pair)
         own, out = plain(pair), filling(pair)
@@ -146,20 +141,13 @@ def test_the_network_takes_the_background_in_the_holes_at_inference_only():
     assert filled.float().mean() > 0.05
     torch.testing.assert_close(out[filled], background[filled])
     torch.testing.assert_close(out[~filled], own[~filled])
-    filling.train()
-    plain.train()
-    with torch.no_grad():
-        torch.manual_seed(2)
-        a = filling.sequence(pair)[-1]
-        torch.manual_seed(2)
-        b = plain.sequence(pair)[-1]
-    torch.testing.assert_close(a, b)  # training sees the network's own output
+    assert_training_sees_the_networks_own_output(filling, plain, pair)
 
 
 def test_the_option_is_checked():
     with pytest.raises(ValueError, match=r"holes must be one of \('cap', 'background'\), got 'fill'"):
-        _guided(holes="fill")
+        tiny_guided(holes="fill")
     with pytest.raises(ValueError, match="holes_window must be an odd number of rows >= 1, got 2"):
-        _guided(holes="cap", holes_window=2)
+        tiny_guided(holes="cap", holes_window=2)
     with pytest.raises(ValueError, match="holes needs guidance"):
         Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, matching=TINY_MATCHING, holes="cap")

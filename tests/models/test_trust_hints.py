@@ -3,6 +3,7 @@ elsewhere (agreement, no hint, training) the network's value stays."""
 
 import pytest
 import torch
+from guided_helpers import assert_training_sees_the_networks_own_output, shifted_pair, tiny_guided
 from test_matching_head import TINY_ENCODER, TINY_MATCHING
 
 from mestereo.models import Du2CNN
@@ -46,18 +47,12 @@ def test_bad_arguments_are_clear_errors(hints, tolerance, words):
         trust_hints(torch.zeros(1, 1, 4, 5), hints, tolerance)
 
 
-def _guided(**kwargs):
-    torch.manual_seed(0)
-    return Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, decoder={"channels": 32, "min_channels": 4},
-                  matching=TINY_MATCHING, guidance={"sgbm": {"num_disparities": 16}}, **kwargs)
-
-
 def test_the_network_takes_the_hints_where_it_disagrees_at_inference_only():
     pytest.importorskip("cv2")
-    plain, trusting = _guided().eval(), _guided(trust_hints=0.0).eval()
+    plain, trusting = tiny_guided().eval(), tiny_guided(trust_hints=0.0).eval()
     trusting.load_state_dict(plain.state_dict())
     texture = torch.rand(1, 3, 40, 72, generator=torch.Generator().manual_seed(1))
-    pair = torch.stack([texture[..., 8:], texture[..., :-8]], dim=1)  # the right view 8 px to the left
+    pair = shifted_pair(texture)  # the right view 8 px to the left
     with torch.no_grad():
         hints = plain._hints(pair)
         own, out = plain(pair), trusting(pair)
@@ -66,20 +61,13 @@ def test_the_network_takes_the_hints_where_it_disagrees_at_inference_only():
     torch.testing.assert_close(out[valid], hints[valid])
     torch.testing.assert_close(out[~valid], own[~valid])
     assert not torch.allclose(own[valid], hints[valid], atol=0.5)  # an untrained network: the hints changed it
-    trusting.train()
-    plain.train()
-    with torch.no_grad():
-        torch.manual_seed(2)
-        a = trusting.sequence(pair)[-1]
-        torch.manual_seed(2)
-        b = plain.sequence(pair)[-1]
-    torch.testing.assert_close(a, b)  # training sees the network's own output
+    assert_training_sees_the_networks_own_output(trusting, plain, pair)
 
 
 def test_the_option_is_checked():
     with pytest.raises(ValueError, match="trust_hints must be a number of pixels >= 0"):
-        _guided(trust_hints=-2.0)
+        tiny_guided(trust_hints=-2.0)
     with pytest.raises(TypeError, match="trust_hints must be a number of pixels, got str"):
-        _guided(trust_hints="2")
+        tiny_guided(trust_hints="2")
     with pytest.raises(ValueError, match="trust_hints needs guidance"):
         Du2CNN(None, encoder_input="rgb", encoder=TINY_ENCODER, matching=TINY_MATCHING, trust_hints=3.0)
