@@ -19,6 +19,8 @@ holes: background      # where SGBM left a hole: the farther of the nearest hint
                        #   network's output, no nearer than that; null: the network's output. Chosen there too
 holes_window: 31       # the rows (odd) over which that background is the median (a stray hint draws no streak);
                        #   chosen there among 1, 9, 31
+holes_neighbours: 3    # each side's hint: the median of this many nearest hints on the row (a stray one is
+                       #   outvoted); chosen there among 1, 3
 optimize:                # inference transforms of the loaded network (mestereo.models.inference.optimize_for_inference),
   channels_last: true    #   the disparities the same within float tolerance (docs/speed_network.md)
   fold_batchnorm: false  # BatchNorm is folded into the convolutions on the fly in inference anyway; folding the

@@ -16,6 +16,7 @@ from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
 from mestereo.models.guidance import (
+    check_count,
     check_hole_rule,
     check_tolerance,
     check_window,
@@ -97,6 +98,7 @@ class Du2CNN(nn.Module):
             output as it is. Training never applies it, nor does ``hints=False``.
         holes_window: the rows (odd) over which that background is the median, so that a stray hint does not
             draw a streak.
+        holes_neighbours: each side's value is the median of this many nearest hints on the row.
 
     Example:
         >>> net = Du2CNN(
@@ -124,6 +126,7 @@ class Du2CNN(nn.Module):
         trust_hints: float | None = None,
         holes: str | None = None,
         holes_window: int = 1,
+        holes_neighbours: int = 1,
     ) -> None:
         super().__init__()
         if encoder_input not in ENCODER_INPUTS:
@@ -170,6 +173,7 @@ class Du2CNN(nn.Module):
             raise ValueError("holes needs guidance (a network that takes hints)")
         self.holes = None if holes is None else check_hole_rule(holes, "holes")
         self.holes_window = check_window(holes_window, "holes_window")
+        self.holes_neighbours = check_count(holes_neighbours, "holes_neighbours")
         if cost_head is not None:
             options = _plain(cost_head)
             level = int(options.pop("level", 1))
@@ -238,7 +242,8 @@ class Du2CNN(nn.Module):
             if self.trust_hints is not None:
                 outputs[last] = trust_hints(outputs[last], full, self.trust_hints)
             if self.holes is not None:
-                outputs[last] = fill_hint_holes(outputs[last], full, self.holes, self.holes_window)
+                outputs[last] = fill_hint_holes(outputs[last], full, self.holes, self.holes_window,
+                                                 self.holes_neighbours)
         return outputs
 
     def _hints(self, pair: torch.Tensor) -> torch.Tensor:

@@ -83,7 +83,7 @@ def trust_hints(disparity: torch.Tensor, hints: torch.Tensor, tolerance: float) 
 HOLE_RULES = ("cap", "background")
 
 
-def row_background(hints: torch.Tensor, window: int = 1) -> torch.Tensor:
+def row_background(hints: torch.Tensor, window: int = 1, count: int = 1) -> torch.Tensor:
     """The background of every hole of ``hints``: the farther (smaller) of the nearest valid hints to its left and
     to its right on its row, then the median of that over ``window`` rows.
 
@@ -104,24 +104,35 @@ def row_background(hints: torch.Tensor, window: int = 1) -> torch.Tensor:
     check_shape(hints, "hints", "B,1,H,W")
     check_float(hints, "hints")
     window = check_window(window, "window")
-    background = torch.fmin(_nearest_on_row(hints), _nearest_on_row(hints.flip(-1)).flip(-1))
+    count = check_count(count, "count")
+    background = torch.fmin(_nearest_on_row(hints, count), _nearest_on_row(hints.flip(-1), count).flip(-1))
+    hole = ~hints.isfinite()
+    background = torch.where(hole, background, hints)
     if window == 1:
         return background
-    hole = ~hints.isfinite()
     windows = F.pad(background, (0, 0, window // 2, window // 2), mode="replicate").unfold(2, window, 1)
     return background.masked_scatter(hole, windows[hole].nanmedian(-1).values)
 
 
-def _nearest_on_row(hints: torch.Tensor) -> torch.Tensor:
-    """The value of the nearest valid hint at or left of every pixel (NaN where there is none)."""
+def _nearest_on_row(hints: torch.Tensor, count: int = 1) -> torch.Tensor:
+    """The median of the ``count`` nearest valid hints at or left of every pixel (of those there are; NaN where
+    there is none)."""
     valid = hints.isfinite()
     columns = torch.arange(hints.shape[-1], device=hints.device).expand_as(hints)
     last = torch.where(valid, columns, torch.full_like(columns, -1)).cummax(-1).values
-    values = torch.gather(hints.nan_to_num(0.0, 0.0, 0.0), -1, last.clamp(min=0))
-    return torch.where(last >= 0, values, torch.full_like(values, float("nan")))
+    values = hints.nan_to_num(0.0, 0.0, 0.0)
+    # the hint before each column's nearest one: the nearest hint at or left of the column before it
+    before = torch.cat([torch.full_like(last[..., :1], -1), last[..., :-1]], dim=-1)
+    found = []
+    for _ in range(count):
+        value = torch.gather(values, -1, last.clamp(min=0))
+        found.append(torch.where(last >= 0, value, torch.full_like(value, float("nan"))))
+        last = torch.where(last >= 0, torch.gather(before, -1, last.clamp(min=0)), last)
+    return found[0] if count == 1 else torch.stack(found, -1).nanmedian(-1).values
 
 
-def fill_hint_holes(disparity: torch.Tensor, hints: torch.Tensor, rule: str = "cap", window: int = 1) -> torch.Tensor:
+def fill_hint_holes(disparity: torch.Tensor, hints: torch.Tensor, rule: str = "cap", window: int = 1,
+                    count: int = 1) -> torch.Tensor:
     """Where there is no hint, bound or replace ``disparity`` by the background of its row (:func:`row_background`,
     the median over ``window`` rows).
 
@@ -145,7 +156,7 @@ def fill_hint_holes(disparity: torch.Tensor, hints: torch.Tensor, rule: str = "c
     if hints.shape != disparity.shape:
         raise ValueError(f"hints {tuple(hints.shape)} must have the shape of disparity {tuple(disparity.shape)}")
     rule = check_hole_rule(rule, "rule")
-    background = row_background(hints, window)
+    background = row_background(hints, window, count)
     dtype = torch.promote_types(disparity.dtype, hints.dtype)
     disparity, background = disparity.to(dtype), background.to(dtype)
     bound = torch.minimum(disparity, background) if rule == "cap" else background
@@ -158,6 +169,15 @@ def check_hole_rule(value: object, name: str) -> str:
         raise TypeError(f"{name} must be one of {HOLE_RULES}, got {type(value).__name__} {value!r}")
     if value not in HOLE_RULES:
         raise ValueError(f"{name} must be one of {HOLE_RULES}, got {value!r}")
+    return value
+
+
+def check_count(value: object, name: str) -> int:
+    """``value`` as a number of hints: an ``int >= 1`` (``TypeError`` / ``ValueError`` otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be a number of hints, got {type(value).__name__} {value!r}")
+    if value < 1:
+        raise ValueError(f"{name} must be a number of hints >= 1, got {value!r}")
     return value
 
 

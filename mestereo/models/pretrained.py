@@ -62,7 +62,8 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
                       width: int | None = None, map_location: str | torch.device = "cpu",
                       hints: bool | None = None, max_disparity: float | str | None = None,
                       optimize: bool | Mapping[str, Any] = False, trust_hints: float | None = None,
-                      holes: str | None = None, holes_window: int | None = None) -> nn.Module:
+                      holes: str | None = None, holes_window: int | None = None,
+                      holes_neighbours: int | None = None) -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -98,6 +99,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             (``Du2CNN(holes=...)``); ``None``, the default here: the network's output as it is. The
             ``du2cnn_guided`` preset sets ``"background"``.
         holes_window: the rows over which that background is the median (``Du2CNN(holes_window=...)``).
+        holes_neighbours: how many nearest hints on each side make that side's value (their median).
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.
@@ -120,7 +122,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
     if config.get("mono"):
         config["mono"] = {**config["mono"], "checkpoint": None}  # the clue network's weights are in the file
     for key, value in (("hints", None if hints is None else bool(hints)), ("trust_hints", trust_hints),
-                       ("holes", holes), ("holes_window", holes_window)):
+                       ("holes", holes), ("holes_window", holes_window), ("holes_neighbours", holes_neighbours)):
         if value is not None:
             if not config.get("guidance"):
                 raise ValueError(f"{key}={value}: the network of {source} was trained without guidance")

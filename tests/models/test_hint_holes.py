@@ -16,33 +16,40 @@ from mestereo.models.guidance import fill_hint_holes, row_background
 NAN = float("nan")
 
 
-def loop_background(hints: torch.Tensor, window: int = 1) -> torch.Tensor:
-    """The reference: for every pixel, walk left and right along its row to the first finite hint; then, at the
-    holes, the lower middle of the finite values of the ``window`` rows around it (edge rows repeated)."""
+def lower_median(values: list[float]) -> float:
+    values = sorted(values)
+    return values[(len(values) - 1) // 2]
+
+
+def loop_background(hints: torch.Tensor, window: int = 1, count: int = 1) -> torch.Tensor:
+    """The reference: for every hole, walk left and right along its row to the first ``count`` finite hints, take
+    each side's lower middle and the smaller of the two sides; a hint is its own background. Then, at the holes,
+    the lower middle of the finite values of the ``window`` rows around it (edge rows repeated)."""
     out = torch.full_like(hints, NAN)
     b, _, h, w = hints.shape
     for n in range(b):
         for i in range(h):
             row = hints[n, 0, i].tolist()
             for j in range(w):
-                left = next((v for v in reversed(row[: j + 1]) if math.isfinite(v)), None)
-                right = next((v for v in row[j:] if math.isfinite(v)), None)
-                found = [v for v in (left, right) if v is not None]
-                if found:
-                    out[n, 0, i, j] = min(found)
+                if math.isfinite(row[j]):
+                    out[n, 0, i, j] = row[j]
+                    continue
+                left = [v for v in reversed(row[:j]) if math.isfinite(v)][:count]
+                right = [v for v in row[j + 1:] if math.isfinite(v)][:count]
+                sides = [lower_median(side) for side in (left, right) if side]
+                if sides:
+                    out[n, 0, i, j] = min(sides)
     if window == 1:
         return out
-    median = torch.full_like(out, NAN)
+    median = out.clone()
     for n in range(b):
         for i in range(h):
             for j in range(w):
                 if math.isfinite(hints[n, 0, i, j].item()):
-                    median[n, 0, i, j] = hints[n, 0, i, j]
                     continue
                 rows = [min(max(i + k, 0), h - 1) for k in range(-(window // 2), window // 2 + 1)]
-                values = sorted(v for v in (out[n, 0, r, j].item() for r in rows) if math.isfinite(v))
-                if values:
-                    median[n, 0, i, j] = values[(len(values) - 1) // 2]
+                values = [v for v in (out[n, 0, r, j].item() for r in rows) if math.isfinite(v)]
+                median[n, 0, i, j] = lower_median(values) if values else NAN
     return median
 
 
@@ -65,20 +72,21 @@ def test_infinite_hints_count_as_none_and_a_narrow_output_is_widened():
 
 @settings(max_examples=60, deadline=None)
 @given(st.integers(1, 6), st.integers(1, 9), st.floats(0.0, 1.0), st.sampled_from([1, 3, 5]),
-       st.integers(0, 2**31 - 1))
-def test_matches_the_loop_and_the_rules_hold(rows, cols, share, window, seed):
+       st.sampled_from([1, 2, 3]), st.integers(0, 2**31 - 1))
+def test_matches_the_loop_and_the_rules_hold(rows, cols, share, window, count, seed):
     g = torch.Generator().manual_seed(seed)
     hints = torch.rand(2, 1, rows, cols, generator=g) * 50
     hints[torch.rand(hints.shape, generator=g) >= share] = NAN
     d = torch.rand(2, 1, rows, cols, generator=g) * 50
-    background = row_background(hints, window)
-    torch.testing.assert_close(background, loop_background(hints, window), equal_nan=True)
+    background = row_background(hints, window, count)
+    torch.testing.assert_close(background, loop_background(hints, window, count), equal_nan=True)
     # a mirrored pair has the mirrored background, an upside-down one the upside-down background
-    torch.testing.assert_close(row_background(hints.flip(-1), window), background.flip(-1), equal_nan=True)
+    torch.testing.assert_close(row_background(hints.flip(-1), window, count), background.flip(-1), equal_nan=True)
     if window == 1:
-        torch.testing.assert_close(row_background(hints.flip(-2)), background.flip(-2), equal_nan=True)
+        torch.testing.assert_close(row_background(hints.flip(-2), 1, count), background.flip(-2), equal_nan=True)
     hole, has = ~hints.isfinite(), background.isfinite()
-    cap, back = fill_hint_holes(d, hints, "cap", window), fill_hint_holes(d, hints, "background", window)
+    cap = fill_hint_holes(d, hints, "cap", window, count)
+    back = fill_hint_holes(d, hints, "background", window, count)
     for out in (cap, back):
         assert torch.equal(out[~hole], d[~hole]) and torch.equal(out[~has], d[~has])
     assert torch.equal(cap[hole & has], torch.minimum(d, background)[hole & has])
@@ -93,6 +101,12 @@ def test_the_median_over_rows_removes_a_stray_hint_and_is_exact_on_a_slanted_sur
     assert row_background(hints)[0, 0, 4, 1:4].tolist() == [2.0] * 3  # a single row follows it
     wide = row_background(hints, 3)[0, 0, :, 1]
     assert wide.min() >= 20.0 and wide[4].item() in (23.0, 25.0)  # the median over 3 rows does not
+
+
+def test_the_median_of_the_nearest_hints_outvotes_a_stray_one_on_the_row():
+    h = torch.tensor([30.0, 31.0, 30.0, 2.0, NAN, NAN, 40.0, 41.0, 40.0]).view(1, 1, 1, 9)  # 2: a stray far match
+    assert row_background(h)[0, 0, 0, 4:6].tolist() == [2.0, 2.0]
+    assert row_background(h, count=3)[0, 0, 0, 4:6].tolist() == [30.0, 30.0]  # median of 2, 30, 31 on the left
 
 
 def test_gradient_flows_where_the_network_is_kept_and_gradcheck_float64():
@@ -123,6 +137,15 @@ def test_bad_arguments_are_clear_errors(hints, rule, words):
 def test_a_bad_window_is_a_clear_error(window, error, words):
     with pytest.raises(error, match=words):
         row_background(torch.zeros(1, 1, 4, 5), window)
+
+
+@pytest.mark.parametrize(("count", "error", "words"), [
+    (0, ValueError, "count must be a number of hints >= 1, got 0"),
+    (2.0, TypeError, "count must be a number of hints, got float"),
+])
+def test_a_bad_count_is_a_clear_error(count, error, words):
+    with pytest.raises(error, match=words):
+        row_background(torch.zeros(1, 1, 4, 5), count=count)
 
 
 def test_the_network_takes_the_background_in_the_holes_at_inference_only():

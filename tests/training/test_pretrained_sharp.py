@@ -55,6 +55,7 @@ def test_it_runs_on_the_input_as_it_is_with_or_without_hints_and_scales_for_larg
     guided = compose(["backend=du2cnn_guided"]).backend
     assert guided.weights == "du2cnn_sharp" and guided.hints is True and guided.trust_hints == 2.0
     assert guided.holes == "background" and guided.holes_window == 31 and guided.max_disparity == "auto"
+    assert guided.holes_neighbours == 3
     assert net.trust_hints is None and pretrained_du2cnn("du2cnn_sharp", trust_hints=3.0).trust_hints == 3.0
     assert net.holes is None and pretrained_du2cnn("du2cnn_sharp", holes="cap").holes == "cap"
     assert pretrained_du2cnn("du2cnn_sharp", holes="cap", holes_window=5).holes_window == 5
