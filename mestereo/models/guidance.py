@@ -84,8 +84,8 @@ HOLE_RULES = ("cap", "background")
 
 
 def row_background(hints: torch.Tensor, window: int = 1, count: int = 1) -> torch.Tensor:
-    """The background of every hole of ``hints``: the farther (smaller) of the nearest valid hints to its left and
-    to its right on its row, then the median of that over ``window`` rows.
+    """The background of every hole of ``hints``: the farther (smaller) of its left and right sides on its row, each
+    side the lower median of the ``count`` nearest valid hints there, then the median of that over ``window`` rows.
 
     Where a left-right-checked matcher leaves a hole, the pixel is most often occluded: background that only
     one camera sees, beside a nearer surface. The background of its row is then the best guess classical
@@ -121,13 +121,14 @@ def _nearest_on_row(hints: torch.Tensor, count: int = 1) -> torch.Tensor:
     columns = torch.arange(hints.shape[-1], device=hints.device).expand_as(hints)
     last = torch.where(valid, columns, torch.full_like(columns, -1)).cummax(-1).values
     values = hints.nan_to_num(0.0, 0.0, 0.0)
-    # the hint before each column's nearest one: the nearest hint at or left of the column before it
-    before = torch.cat([torch.full_like(last[..., :1], -1), last[..., :-1]], dim=-1)
     found = []
-    for _ in range(count):
+    for k in range(count):
+        if k == 1:  # the hint before each column's nearest one: the nearest at or left of the column before it
+            before = torch.cat([torch.full_like(last[..., :1], -1), last[..., :-1]], dim=-1)
+        if k > 0:
+            last = torch.where(last >= 0, torch.gather(before, -1, last.clamp(min=0)), last)
         value = torch.gather(values, -1, last.clamp(min=0))
         found.append(torch.where(last >= 0, value, torch.full_like(value, float("nan"))))
-        last = torch.where(last >= 0, torch.gather(before, -1, last.clamp(min=0)), last)
     return found[0] if count == 1 else _lower_median(found)
 
 
@@ -146,14 +147,14 @@ def _lower_median(values: list[torch.Tensor]) -> torch.Tensor:
 
 def fill_hint_holes(disparity: torch.Tensor, hints: torch.Tensor, rule: str = "cap", window: int = 1,
                     count: int = 1) -> torch.Tensor:
-    """Where there is no hint, bound or replace ``disparity`` by the background of its row (:func:`row_background`,
-    the median over ``window`` rows).
+    """Where there is no hint, bound or replace ``disparity`` by the background of its row (:func:`row_background`:
+    each side the lower median of ``count`` hints, the median over ``window`` rows).
 
     A learned matcher spreads the foreground into occlusions (the blob next to a depth edge); the matcher's
     holes mark them. ``rule="cap"``: the output there is never nearer than the row's background
     (``min(disparity, background)``), so the network keeps every value that is farther; ``"background"``:
-    the background itself. Pixels with a hint, and rows without any, keep ``disparity``. ``(B, 1, H, W)`` both;
-    returns ``(B, 1, H, W)`` in the wider of the two dtypes.
+    the background itself. Pixels with a hint, and holes whose window of rows has none, keep ``disparity``.
+    ``(B, 1, H, W)`` both; returns ``(B, 1, H, W)`` in the wider of the two dtypes.
 
     Example:
         >>> d = torch.tensor([[[[30.0, 25.0, 5.0, 10.0]]]])
