@@ -407,11 +407,18 @@ class LearnedFusion(nn.Module):
         path = shipped_weights(weights)
         if not path.is_file():
             raise FileNotFoundError(f"learned fusion weights not found: {path}")
-        state = load_file(str(path), device="cpu")
-        missing, unexpected = self.load_state_dict(state, strict=False)
-        if missing or unexpected:
-            raise ValueError(f"{path} does not fit this LearnedFusion: missing {sorted(missing)}, "
-                             f"unexpected {sorted(unexpected)} (check channels and residual)")
+        try:
+            state = load_file(str(path), device="cpu")
+        except Exception as error:  # safetensors raises its own error types for a damaged file
+            raise ValueError(f"cannot read learned fusion weights {path}: {error}") from error
+        own = self.state_dict()
+        missing, unexpected = sorted(set(own) - set(state)), sorted(set(state) - set(own))
+        shapes = [f"{k} {tuple(state[k].shape)} (this fusion: {tuple(own[k].shape)})"
+                  for k in sorted(set(state) & set(own)) if state[k].shape != own[k].shape]
+        if missing or unexpected or shapes:
+            raise ValueError(f"{path} does not fit this LearnedFusion: missing {missing}, unexpected {unexpected}, "
+                             f"other shapes {shapes} (check channels and residual)")
+        self.load_state_dict(state)
         return self
 
     def logits(

@@ -381,3 +381,22 @@ def test_shipped_weights_reproduce_the_documented_figure_on_the_half_size_sample
     with torch.inference_mode():
         fused = pipeline(stack[None])[0]
     assert abs(hard_bad(fused, gt) - figure) <= tolerance
+
+
+def test_weights_that_do_not_fit_give_a_clear_error(tmp_path):
+    from safetensors.torch import save_file
+
+    with pytest.raises(FileNotFoundError, match="not found"):
+        LearnedFusion(weights=tmp_path / "absent.safetensors")
+    wide = tmp_path / "wide.safetensors"
+    save_file(LearnedFusion(channels=[16, 32]).state_dict(), str(wide))
+    with pytest.raises(ValueError, match=r"net\.stem\.weight \(16, 13, 1, 1\) \(this fusion: \(8, 13, 1, 1\)\)"):
+        LearnedFusion(weights=wide)
+    assert LearnedFusion(weights=wide, channels=[16, 32]).net.stem.weight.shape == (16, 13, 1, 1)
+    save_file({**LearnedFusion().state_dict(), "net.extra": torch.zeros(1)}, str(tmp_path / "extra.safetensors"))
+    with pytest.raises(ValueError, match=r"unexpected \['net\.extra'\]"):
+        LearnedFusion(weights=tmp_path / "extra.safetensors")
+    damaged = tmp_path / "damaged.safetensors"
+    damaged.write_bytes(wide.read_bytes()[:100])
+    with pytest.raises(ValueError, match="cannot read learned fusion weights"):
+        LearnedFusion(weights=damaged)
