@@ -33,7 +33,7 @@ def any_over(mask: torch.Tensor, dim: int, keepdim: bool = False) -> torch.Tenso
     """
     if mask.dtype != torch.bool:
         raise TypeError(f"mask must be a bool tensor, got {mask.dtype}")
-    if mask.numel() == 0:
+    if mask.numel() == 0 or torch.compiler.is_compiling():  # Inductor fuses ``any``; a bool/byte view breaks its C++
         return mask.any(dim, keepdim=keepdim)
     return mask.view(torch.uint8).amax(dim, keepdim=keepdim).view(torch.bool)
 
