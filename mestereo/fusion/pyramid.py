@@ -43,11 +43,46 @@ def _float32_log2(m: int) -> int:
     return int(ratio.item())
 
 
-def _taps5(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, d: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
-    """Binomial 5-tap sum ``a + 4 b + 6 c + 4 d + e`` of five equally shaped views, in one buffer."""
-    acc = torch.add(a, e)
-    acc.add_(torch.add(b, d), alpha=4.0)
-    return acc.add_(c, alpha=6.0)
+def _taps5_into(out: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, d: torch.Tensor,
+                e: torch.Tensor) -> None:
+    """Binomial 5-tap sum ``a + 4 b + 6 c + 4 d + e`` of five equally shaped views, written into ``out``."""
+    if torch.is_grad_enabled() and a.requires_grad:
+        out.copy_(torch.add(a, e))  # autograd takes no out= argument; an in-place copy it does
+    else:
+        torch.add(a, e, out=out)
+    out.add_(torch.add(b, d), alpha=4.0)
+    out.add_(c, alpha=6.0)
+
+
+def _reflect101(i: int, n: int) -> int:
+    """Index ``i`` of a side of length ``n`` folded into it as ``BORDER_REFLECT_101`` does (repeatedly)."""
+    if n == 1:
+        return 0
+    i %= 2 * (n - 1)
+    return 2 * (n - 1) - i if i >= n else i
+
+
+def _down_taps(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """The binomial taps of :func:`pyr_down` along ``dim`` (-2 or -1) at the even positions: ``(n + 1) // 2``.
+
+    Output ``i`` sums inputs ``2i - 2 .. 2i + 2``. Where all five lie inside, they are strided views of ``x`` (no
+    padded copy: the pad was a whole memory pass); the one or two outputs at each end read reflected indices.
+    """
+    n = x.shape[dim]
+    n_out = (n + 1) // 2
+    shape = list(x.shape)
+    shape[dim] = n_out
+    out = x.new_empty(shape)
+    inner = max(0, (n - 3) // 2)  # outputs 1 .. inner need no border
+
+    def along(index: slice | int) -> tuple:
+        return (Ellipsis, index) if dim == -1 else (Ellipsis, index, slice(None))
+
+    if inner >= 1:
+        _taps5_into(out[along(slice(1, inner + 1))], *(x[along(slice(k, k + 2 * inner - 1, 2))] for k in range(5)))
+    for i in [0, *range(inner + 1, n_out)]:
+        _taps5_into(out[along(i)], *(x[along(_reflect101(2 * i - 2 + k, n))] for k in range(5)))
+    return out
 
 
 def pyr_down(x: torch.Tensor) -> torch.Tensor:
@@ -66,14 +101,8 @@ def pyr_down(x: torch.Tensor) -> torch.Tensor:
         torch.Size([1, 3, 3, 4])
     """
     _check_image(x)
-    h, w = x.shape[-2:]
-    ho, wo = (h + 1) // 2, (w + 1) // 2
-    p = _pad_reflect101(x, 2)
     # vertical taps on the even output rows only, then horizontal taps on the even columns
-    rows = [p[..., k : k + 2 * ho - 1 : 2, :] for k in range(5)]
-    v = _taps5(*rows)
-    cols = [v[..., k : k + 2 * wo - 1 : 2] for k in range(5)]
-    return _taps5(*cols).mul_(1.0 / 256.0)
+    return _down_taps(_down_taps(x, -2), -1).mul_(1.0 / 256.0)
 
 
 def _pad_reflect101(x: torch.Tensor, pad: int) -> torch.Tensor:

@@ -148,3 +148,30 @@ def test_bad_input_is_rejected_with_names():
         pyr_up(torch.rand(1, 1, 4, 4), (9, 8))
     with pytest.raises(ValueError, match="levels"):
         gaussian_pyramid(torch.rand(1, 1, 4, 4), 0)
+
+
+def _padded_pyr_down(x):
+    # the textbook route: reflect-101 pad by 2, the 5 taps on every even row, then on every even column
+    p = x[..., [_fold(i, x.shape[-2]) for i in range(-2, x.shape[-2] + 2)], :]
+    p = p[..., [_fold(i, x.shape[-1]) for i in range(-2, x.shape[-1] + 2)]]
+
+    def taps(a, b, c, d, e):
+        return torch.add(a, e).add_(torch.add(b, d), alpha=4.0).add_(c, alpha=6.0)
+
+    ho, wo = (x.shape[-2] + 1) // 2, (x.shape[-1] + 1) // 2
+    v = taps(*(p[..., k : k + 2 * ho - 1 : 2, :] for k in range(5)))
+    return taps(*(v[..., k : k + 2 * wo - 1 : 2] for k in range(5))).mul_(1.0 / 256.0)
+
+
+def _fold(i, n):
+    period = max(2 * (n - 1), 1)
+    i %= period
+    return period - i if i >= n else i
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.integers(0, 2**31 - 1))
+def test_pyr_down_without_a_padded_copy_equals_the_padded_route_bit_for_bit(h, w, seed):
+    x = torch.rand(2, 3, h, w, generator=torch.Generator().manual_seed(seed))
+    assert torch.equal(pyr_down(x), _padded_pyr_down(x))
+    assert torch.equal(pyr_down(x.double()), _padded_pyr_down(x.double()))
