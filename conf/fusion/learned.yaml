@@ -1,8 +1,10 @@
 # The learned fusion (mestereo.fusion.learned.LearnedFusion, docs/fusion.md): a small CNN shared by the
 # exposures, with the confidence measures as its inputs, says where each exposure is right. Its weights
 # (mestereo/weights/learned_fusion_sgbm.safetensors) were fitted with SGBM on procedural scenes by
-#   mestereo fit_fusion fusion=learned learned.steps=300 learned.crop=[96,128]
-# and chosen on 24 held-out procedural scenes (bad-2, holes count as bad: confident 0.1729, this 0.1532);
+#   mestereo fit_fusion fusion=learned learned.crop=[96,128] learned.objectives=[mixture] learned.methods=[mean]
+#     learned.steps=12000 learned.scenes=768
+# and chosen on 96 held-out procedural scenes (bad-2, holes count as bad: confident 0.1589, the 300-step fit
+# shipped before 0.1406, this 0.1343; docs/fusion.md);
 # the JSON beside them holds the command, data and every score.
 # backend=sgbm_wls and backend=du2cnn have their own weights: fusion=learned_sgbm_wls, fusion=learned_du2cnn.
 _target_: mestereo.fusion.learned.LearnedFusion
