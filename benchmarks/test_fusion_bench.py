@@ -145,6 +145,17 @@ def test_learned_fusion(benchmark, interleaved, stack_u8, holed, mertens, device
 
 
 @pytest.mark.parametrize("device", DEVICES)
+def test_learned_fusion_compiled(benchmark, interleaved, stack_u8, holed, mertens, device):
+    # the whole learned fusion through the offered compiled path (its fill runs eagerly inside the graph)
+    fusion = LearnedFusion(weights="learned_fusion_sgbm", method="mean").to(device).eval()
+    images = to_unit_float(_as_tensor(stack_u8, device))
+    d, dr = (t.to(device) for t in holed)
+    fast = _compile(fusion, benchmark, d, images, dr)
+    interleaved(benchmark, f"learned fusion, whole, with fill, compiled, {device}", lambda: fast(d, images, dr),
+                mertens, device)
+
+
+@pytest.mark.parametrize("device", DEVICES)
 def test_pyramid(benchmark, interleaved, stack_u8, device):
     img = stack_u8[1].astype(np.float32) / 255
     x = torch.from_numpy(img).permute(2, 0, 1)[None].contiguous().to(device)

@@ -158,6 +158,9 @@ def guided_fill(x: torch.Tensor, valid: torch.Tensor, guide: torch.Tensor, sigma
     return torch.where(valid, x, estimate)
 
 
+# Eager inside a compiled fusion: the pyramid of shrinking sizes stops Inductor (PyTorch 2.13) on an assertion
+# of its symbolic shapes, so the compiled graph breaks here and the fill runs as written.
+@torch.compiler.disable
 def fill_holes(
     fused: torch.Tensor, known: torch.Tensor, images: torch.Tensor | None = None, sigma: float = 0.1
 ) -> torch.Tensor:

@@ -118,9 +118,11 @@ def test_inductor_equals_eager_on_a_small_input():
         stack = torch.rand(1, 3, 3, 12, 17)
         mertens = ExposureFusion()
         torch.testing.assert_close(CompiledFusion(mertens, fallback=False)(stack), mertens(stack), rtol=0, atol=1e-5)
-        # the learned fusion on maps with holes: its masks once broke Inductor's C++ (a byte view of a bool mask)
-        learned = LearnedFusion(weights="learned_fusion_sgbm", method="mean", fill=False)
+        # the learned fusion on maps with holes: its masks once broke Inductor's C++ (a byte view of a bool mask),
+        # and its fill (here of the pixel no exposure matched) its symbolic shapes: the fill runs eagerly
+        learned = LearnedFusion(weights="learned_fusion_sgbm", method="mean")
         d[..., 2:5, 3:7] = float("nan")
+        d[..., 0, 0] = float("nan")
         dr[..., 6:8, :4] = float("nan")
         torch.testing.assert_close(CompiledFusion(learned, fallback=False)(d, images, dr), learned(d, images, dr),
-                                   rtol=1e-4, atol=1e-3, equal_nan=True)
+                                   rtol=1e-4, atol=1e-3)
