@@ -191,8 +191,6 @@ class DisparityFusion(nn.Module):
         guide = self._guide
         if images is None and guide is not None and weights is not None and guide[0]() is weights:
             images = guide[1]
-        if images is not None and not torch.compiler.is_compiling() and (fused.is_meta or bool(known.all())):
-            images = None  # nothing to fill (or no values to look at): the plain fill is exact
         return fill_holes(fused, known, images, self.fill_sigma)
 
     def _single(self, disparities: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:

@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from mestereo.fusion.masks import any_over, finite
+from mestereo.fusion.masks import all_true, any_over, finite
 from mestereo.fusion.measures import grey
 from mestereo.fusion.pyramid import pyr_down, pyr_up
 from mestereo.numerics import exp_floored
@@ -175,6 +175,8 @@ def fill_holes(
         >>> round(fill_holes(d, d.isfinite(), torch.rand(1, 2, 3, 4, 4))[0, 0, 1, 1].item(), 4)
         3.0
     """
+    if fused.is_meta or all_true(known):
+        return fused  # nothing to fill (or no values to look at)
     if images is None:
         return push_pull_fill(fused, known)
     guide = grey(images.to(fused.dtype)).mean(1)

@@ -28,6 +28,7 @@ import torch.nn.functional as F
 from safetensors.torch import load_file
 from torch import nn
 
+from mestereo._checks import state_dict_mismatch
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
 from mestereo.fusion.disparity_fusion import _check_inputs
 from mestereo.fusion.holes import fill_across_exposures, fill_holes
@@ -411,10 +412,8 @@ class LearnedFusion(nn.Module):
             state = load_file(str(path), device="cpu")
         except Exception as error:  # safetensors raises its own error types for a damaged file
             raise ValueError(f"cannot read learned fusion weights {path}: {error}") from error
-        own = self.state_dict()
-        missing, unexpected = sorted(set(own) - set(state)), sorted(set(state) - set(own))
-        shapes = [f"{k} {tuple(state[k].shape)} (this fusion: {tuple(own[k].shape)})"
-                  for k in sorted(set(state) & set(own)) if state[k].shape != own[k].shape]
+        missing, unexpected, mismatched = state_dict_mismatch(self.state_dict(), state)
+        shapes = [f"{k} {have} (this fusion: {want})" for k, have, want in mismatched]
         if missing or unexpected or shapes:
             raise ValueError(f"{path} does not fit this LearnedFusion: missing {missing}, unexpected {unexpected}, "
                              f"other shapes {shapes} (check channels and residual)")
@@ -442,12 +441,9 @@ class LearnedFusion(nn.Module):
         return w
 
     def _fill(self, fused: torch.Tensor, weights: torch.Tensor | None, images: torch.Tensor | None) -> torch.Tensor:
-        known = finite(fused)
-        if not torch.compiler.is_compiling() and (fused.is_meta or bool(known.all())):
-            return fused  # nothing to fill (or no values to look at)
         if images is None and self._guide is not None and weights is not None and self._guide[0]() is weights:
             images = self._guide[1]
-        return fill_holes(fused, known, images, self.fill_sigma)
+        return fill_holes(fused, finite(fused), images, self.fill_sigma)
 
     def blend(
         self, disparities: torch.Tensor, weights: torch.Tensor, images: torch.Tensor | None = None

@@ -20,6 +20,8 @@ from safetensors import safe_open
 from safetensors.torch import load_file
 from torch import nn
 
+from mestereo._checks import state_dict_mismatch
+
 TORCH_SUFFIXES = (".pt", ".pth", ".ckpt", ".bin")
 SAFETENSORS_SUFFIXES = (".safetensors",)
 
@@ -78,16 +80,10 @@ def load_state_dict_strict(
     Raises:
         ValueError: listing missing keys, unexpected keys and keys whose shapes differ.
     """
-    expected = module.state_dict()
-    missing = sorted(set(expected) - set(state))
-    unexpected = sorted(set(state) - set(expected))
+    missing, unexpected, shapes = state_dict_mismatch(module.state_dict(), state)
     # Older checkpoints may lack BatchNorm's step counter; torch fills it in, so it is not an error.
     missing = [k for k in missing if not k.endswith("num_batches_tracked")]
-    wrong_shape = [
-        f"{k}: checkpoint {tuple(state[k].shape)} vs model {tuple(expected[k].shape)}"
-        for k in sorted(set(state) & set(expected))
-        if state[k].shape != expected[k].shape
-    ]
+    wrong_shape = [f"{k}: checkpoint {have} vs model {want}" for k, have, want in shapes]
     if missing or unexpected or wrong_shape:
         parts = [f"{source} does not fit {type(module).__name__}:"]
         listings = (("missing keys", missing), ("unexpected keys", unexpected), ("shape mismatches", wrong_shape))
