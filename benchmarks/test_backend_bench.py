@@ -39,6 +39,7 @@ THREADS = 2
 ROUNDS = 5
 BACKENDS = {
     "sgbm_wls": ["backend=sgbm_wls"],  # SGBM + OpenCV's left-right WLS filter
+    "sgbm_filled": ["backend=sgbm_filled"],  # SGBM with the classical fill of its holes
     "du2cnn": ["backend=du2cnn"],
     "du2cnn_guided_no_hints": ["backend=du2cnn_guided", "backend.hints=false"],
     "du2cnn_guided": ["backend=du2cnn_guided"],  # the apps' default backend

@@ -8,7 +8,7 @@ from mestereo.config import compose
 from mestereo.pipeline import StereoFusionPipeline
 
 
-@pytest.mark.parametrize("backend", ["sgbm", "sgbm_wls", "du2cnn", "du2cnn_guided"])
+@pytest.mark.parametrize("backend", ["sgbm", "sgbm_wls", "sgbm_filled", "du2cnn", "du2cnn_guided"])
 @pytest.mark.parametrize("fusion", ["fixed", "confident"])
 def test_every_backend_and_fusion_make_a_stack_to_disparity_module(backend, fusion):
     pipe = instantiate(compose([f"backend={backend}", f"fusion={fusion}"]).pipeline)

@@ -17,3 +17,7 @@ pad_border: true           # pad on the left so the leftmost num_disparities col
 wls: false                 # OpenCV's left-right WLS filter (opencv-contrib's cv2.ximgproc): a dense, edge-aware map
 wls_lambda: 8000.0         # the filter's regularisation strength
 wls_sigma: 1.5             # the filter's colour sensitivity (how sharply image edges stop the smoothing)
+holes: null                # background: every hole takes the background of its row (Hirschmueller's fill of
+                           #   occlusions, the rule of the guided network's preset); null: holes stay NaN
+holes_window: 31           # the rows (odd) over which that background is the median
+holes_neighbours: 3        # each side's value: the median of this many nearest matches on the row

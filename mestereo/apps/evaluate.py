@@ -93,7 +93,8 @@ def title() -> str:
 
 
 def summary_markdown(rows: list[dict[str, object]], summary: list[dict[str, object]], scenes: int) -> str:
-    space = "depth (from each scene's calibration)" if has_depth(summary) else "disparity (px)"
+    space = ("depth (from each scene's calibration; a prediction farther than the scene's farthest ground "
+             "truth counts as that far)") if has_depth(summary) else "disparity (px)"
     return "\n\n".join([
         f"Mean over {scenes} scene(s) with ground truth. The paper's metrics (its Tables II/III) on {space}; "
         "the stereo metrics on disparity (px). Holes count as bad in bad-k and D1 and are left out of the "

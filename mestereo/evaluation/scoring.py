@@ -108,7 +108,7 @@ def scene_rows(
     edges = per_map(edge_band_metrics(maps, gt), "disp", EDGE_KEYS)
     scores = [{**s, **e} for s, e in zip(scores, edges, strict=True)]
     if with_depth and result.calib is not None:
-        depth = per_map(metrics_on_depth(maps, gt, result.calib), "depth", DEPTH_KEYS)
+        depth = per_map(metrics_on_depth(maps, gt, result.calib, cap_far=True), "depth", DEPTH_KEYS)
         scores = [{**s, **d} for s, d in zip(scores, depth, strict=True)]
     heads = [
         *({"method": result.labels[k], "kind": "exposure", "exposure": k + 1,

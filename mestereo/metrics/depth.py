@@ -170,11 +170,54 @@ def depth_metrics(
     return out
 
 
+def cap_to_farthest(
+    disp_pred: torch.Tensor,
+    disp_gt: torch.Tensor,
+    doffs: CameraValue = 0.0,
+    valid: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Predicted disparities raised to the smallest ground-truth disparity of their sample: in depth, no
+    prediction is farther than the farthest point the scene holds.
+
+    The depth evaluation protocols cap predictions at a far limit (KITTI's 80 m, NYU's 10 m); here the limit
+    is the scene's own. Without it one pixel decides the ratio metrics: a disparity of 1e-30 px with
+    ``doffs = 0`` is a depth of 1e32 baselines, and ``abs_rel`` over the image is that large. In disparity,
+    the cap also takes a prediction at or beyond infinity (``d + doffs <= 0``) to the far limit instead of
+    making it a hole. Holes (NaN) stay holes. The ground truth counts where it is finite with
+    ``d + doffs > 0`` (and ``valid``, when given); a sample without such a pixel is left as it is.
+    ``(B, 1, H, W)`` both; ``doffs`` a number or a ``(B,)`` tensor.
+
+    Example:
+        >>> gt = torch.tensor([[[[10.0, 4.0], [8.0, float("nan")]]]])
+        >>> pred = torch.tensor([[[[11.0, 1e-30], [-2.0, float("nan")]]]])
+        >>> cap_to_farthest(pred, gt).flatten().tolist()
+        [11.0, 4.0, 4.0, nan]
+    """
+    _check_map(disp_pred, "disp_pred")
+    _check_map(disp_gt, "disp_gt")
+    if disp_pred.shape != disp_gt.shape:
+        raise ValueError(f"disp_pred {tuple(disp_pred.shape)} and disp_gt {tuple(disp_gt.shape)} "
+                         "must have the same shape")
+    offset = torch.as_tensor(doffs, dtype=disp_gt.dtype, device=disp_gt.device).reshape(-1, 1, 1, 1)
+    known = torch.isfinite(disp_gt) & (disp_gt + offset > 0)
+    if valid is not None:
+        if not isinstance(valid, torch.Tensor) or valid.dtype != torch.bool or valid.shape != disp_gt.shape:
+            raise TypeError(f"valid must be a bool tensor of shape {tuple(disp_gt.shape)}, got "
+                            f"{getattr(valid, 'dtype', type(valid).__name__)} {tuple(getattr(valid, 'shape', ()))}")
+        known &= valid
+    smallest = torch.where(known, disp_gt, torch.full_like(disp_gt, float("inf"))).amin(dim=(1, 2, 3), keepdim=True)
+    floor = torch.where(torch.isfinite(smallest), smallest, torch.full_like(smallest, -float("inf")))
+    floor = floor.to(disp_pred.dtype)
+    return torch.where(torch.isfinite(disp_pred), torch.maximum(disp_pred, floor), disp_pred)
+
+
 def metrics_on_depth(
     disp_pred: torch.Tensor,
     disp_gt: torch.Tensor,
     calib: Mapping[str, CameraValue],
     valid: torch.Tensor | None = None,
+    *,
+    cap_far: bool = False,
     **kwargs,
 ) -> dict[str, torch.Tensor]:
     """The paper's metrics on depth, from predicted and ground-truth disparities and a calibration.
@@ -183,7 +226,8 @@ def metrics_on_depth(
     ``calib['focal']`` and ``calib.get('doffs', 0)`` (NaN where ``d + doffs <= 0``: an unknown
     ground truth or a hole), then :func:`depth_metrics` with ``space="depth"``. The depth unit is
     the baseline's (Middlebury: mm). ``kwargs`` (``min_value``, ``max_value``, ``ssim_window``)
-    pass through, in depth units.
+    pass through, in depth units. With ``cap_far`` the predictions first go through
+    :func:`cap_to_farthest`: none is farther than the farthest ground truth of its sample.
 
     Example:
         >>> calib = {"baseline": 193.001, "focal": 994.978, "doffs": 31.086}
@@ -198,6 +242,8 @@ def metrics_on_depth(
     _check_map(disp_pred, "disp_pred")
     _check_map(disp_gt, "disp_gt")
     doffs = calib.get("doffs", 0.0)
+    if cap_far:
+        disp_pred = cap_to_farthest(disp_pred.detach(), disp_gt, doffs, valid)
     depth_pred = disparity_to_depth(disp_pred.detach(), calib["baseline"], calib["focal"], doffs)
     depth_gt = disparity_to_depth(disp_gt.detach(), calib["baseline"], calib["focal"], doffs)
     return depth_metrics(depth_pred, depth_gt, valid, space="depth", **kwargs)

@@ -15,18 +15,11 @@ from mestereo._checks import check_float, check_range, check_shape, check_tensor
 from mestereo.models.cost_head import CostVolumeHead
 from mestereo.models.decoder import Decoder
 from mestereo.models.dual_encoder import DualEncoder
-from mestereo.models.guidance import (
-    check_count,
-    check_hole_rule,
-    check_tolerance,
-    check_window,
-    drop_hints,
-    fill_hint_holes,
-    trust_hints,
-)
+from mestereo.models.guidance import check_tolerance, drop_hints, trust_hints
 from mestereo.models.matching_head import MatchingHead
 from mestereo.models.mono import IMAGENET_MEAN, IMAGENET_STD, MonoDepthClues
 from mestereo.models.padding import crop_to, pad_to_multiple
+from mestereo.stereo.holes import check_count, check_hole_rule, check_window, fill_hint_holes
 from mestereo.stereo.sgbm import SGBMStereo
 
 ENCODER_INPUTS = ("clues", "rgb", "rgb_clues")
@@ -94,7 +87,7 @@ class Du2CNN(nn.Module):
             ``None``: the network's output as it is. Training never applies it, nor does ``hints=False``.
         holes: (with hints, at inference) where the matcher left a hole: ``"cap"``, the output is never nearer
             than the background of its row (the farther of the nearest hints left and right), ``"background"``,
-            it is that background (:func:`~mestereo.models.guidance.fill_hint_holes`); ``None``: the network's
+            it is that background (:func:`~mestereo.stereo.holes.fill_hint_holes`); ``None``: the network's
             output as it is. Training never applies it, nor does ``hints=False``.
         holes_window: the rows (odd) over which that background is the median, so that a stray hint does not
             draw a streak.

@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from mestereo._checks import check_float, check_range, check_shape, check_tensor
+from mestereo.stereo.holes import check_count, check_window, fill_hint_holes
 
 #: ``mode`` names -> OpenCV's ``StereoSGBM`` modes.
 MODES = {
@@ -85,6 +86,13 @@ class SGBMStereo(nn.Module):
     sample that leaves none (density 1.0); on indoor scenes with bare walls a few percent up to
     about a fifth. ``right_disparity`` (and ``match``) filter the mirrored, swapped pair the same way.
 
+    The occlusion fill. With ``holes="background"`` every hole takes the background of its row
+    (:func:`~mestereo.stereo.holes.fill_hint_holes` on the map itself: the farther of the nearest matches
+    left and right, each side the median of ``holes_neighbours`` of them, the median over
+    ``holes_window`` rows), Hirschmueller's fill of occlusions; the map is then dense wherever a row of
+    the window has a match, and every matched pixel keeps its value. It is the rule the guided network's
+    preset applies to its own output (``backend=du2cnn_guided``), here without a network.
+
     Args:
         num_disparities: search range, a positive multiple of 16; None picks
             :func:`auto_num_disparities` from the image width (96 for the 741 px wide sample).
@@ -105,6 +113,10 @@ class SGBMStereo(nn.Module):
         wls: filter with OpenCV's left-right WLS filter (see above; needs ``cv2.ximgproc``).
         wls_lambda: the filter's regularisation strength (OpenCV's ``lambda``), > 0.
         wls_sigma: the filter's colour sensitivity (OpenCV's ``sigmaColor``), > 0.
+        holes: ``None`` (holes stay NaN) or ``"background"`` (the occlusion fill above, after WLS
+            when both are on).
+        holes_window: the rows (odd) over which a hole's background is the median.
+        holes_neighbours: each side's value: the median of this many nearest matches on the row.
 
     Example:
         >>> texture = torch.rand(1, 3, 32, 96)
@@ -132,6 +144,9 @@ class SGBMStereo(nn.Module):
         wls: bool = False,
         wls_lambda: float = 8000.0,
         wls_sigma: float = 1.5,
+        holes: str | None = None,
+        holes_window: int = 31,
+        holes_neighbours: int = 3,
     ) -> None:
         super().__init__()
         if num_disparities is not None and (num_disparities < 16 or num_disparities % 16):
@@ -152,6 +167,9 @@ class SGBMStereo(nn.Module):
         for name, value in {"wls_lambda": wls_lambda, "wls_sigma": wls_sigma}.items():
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
+        if holes is not None and holes != "background":
+            # "cap" bounds another map by this one's background; on the map itself it would fill nothing
+            raise ValueError(f"holes must be None or 'background', got {holes!r}")
         if wls:
             _ximgproc()  # fail when built, not at the first pair
         self.num_disparities = num_disparities
@@ -170,6 +188,9 @@ class SGBMStereo(nn.Module):
         self.wls = bool(wls)
         self.wls_lambda = float(wls_lambda)
         self.wls_sigma = float(wls_sigma)
+        self.holes = holes
+        self.holes_window = check_window(holes_window, "holes_window")
+        self.holes_neighbours = check_count(holes_neighbours, "holes_neighbours")
         p1_used, p2_used = self.penalties()
         if p2_used <= p1_used:
             raise ValueError(f"p2 must be greater than p1, got p1={p1_used}, p2={p2_used}")
@@ -259,11 +280,14 @@ class SGBMStereo(nn.Module):
         check_range(pair, "pair")
 
     def _as_output(self, disparity: np.ndarray, like: torch.Tensor) -> torch.Tensor:
-        return torch.from_numpy(disparity).unsqueeze(1).to(device=like.device, dtype=like.dtype)
+        out = torch.from_numpy(disparity).unsqueeze(1)
+        if self.holes is not None:
+            out = fill_hint_holes(out, out, self.holes, self.holes_window, self.holes_neighbours)
+        return out.to(device=like.device, dtype=like.dtype)
 
     @torch.no_grad()
     def forward(self, pair: torch.Tensor) -> torch.Tensor:
-        """Left-view disparity ``(B, 1, H, W)`` of ``pair`` ``(B, 2, 3, H, W)``, NaN at holes."""
+        """Left-view disparity ``(B, 1, H, W)`` of ``pair`` ``(B, 2, 3, H, W)``, NaN at holes (unless filled)."""
         self._check(pair)
         views = self._to_uint8(pair)
         return self._as_output(self._left_disparity(views[:, 0], views[:, 1]), pair)
@@ -296,5 +320,6 @@ class SGBMStereo(nn.Module):
     def extra_repr(self) -> str:
         names = ("num_disparities", "min_disparity", "block_size", "p1", "p2", "uniqueness_ratio",
                  "speckle_window_size", "speckle_range", "disp12_max_diff", "pre_filter_cap", "mode",
-                 "color", "pad_border", "wls", "wls_lambda", "wls_sigma")
+                 "color", "pad_border", "wls", "wls_lambda", "wls_sigma", "holes", "holes_window",
+                 "holes_neighbours")
         return ", ".join(f"{name}={getattr(self, name)!r}" for name in names)

@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import pytest
@@ -61,6 +62,16 @@ def test_scene_rows_by_hand():
     assert rows["EV -1"]["ev"] == -1.0 and rows["fused"]["ev"] == ""
     assert not any(key.startswith("depth_") for key in rows["fused"])  # no calibration, no depth metrics
 
+
+
+def test_scene_depth_metrics_cap_predictions_at_the_farthest_ground_truth():
+    # doffs 0 (procedural scenes): a fused disparity of 1e-30 px would be a depth of 1e31 and an abs_rel of 1e30
+    result = scene("s", [[10.0, 5.0, 10.0, 10.0]], [10.0, 1e-30, 10.0, 10.0], [10.0, 5.0, 10.0, 10.0])
+    result = dataclasses.replace(result, calib={"baseline": 1.0, "focal": 50.0})
+    rows = {r["method"]: r for r in scene_rows(result)}
+    # the near-zero disparity counts as the farthest ground truth (depth 10, that pixel's own): no error at all
+    assert rows["fused"]["depth_abs_rel"] == 0.0 and rows["fused"]["depth_density"] == 1.0
+    assert rows["EV -1"]["depth_abs_rel"] == 0.0
 
 def test_summary_means_over_scenes_and_share_from_the_means():
     a = scene("a", [[10.0, 10.0, 13.0, 13.0], [13.0, 13.0, 10.0, 10.0]], [10.0, 10.0, 10.0, 13.0], [10.0] * 4)

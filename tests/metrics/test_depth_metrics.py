@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from skimage.metrics import structural_similarity
 
-from mestereo.metrics import DEPTH_KEYS, STEREO_KEYS, depth_metrics, metrics_on_depth
+from mestereo.metrics import DEPTH_KEYS, STEREO_KEYS, cap_to_farthest, depth_metrics, metrics_on_depth
 
 NAN = float("nan")
 
@@ -197,6 +197,36 @@ def test_metrics_on_depth_by_hand():
     assert m["rmse"].item() == pytest.approx(abs(depth(41.0) - depth(40.0)))
     assert m["density"].item() == pytest.approx(1 / 2)
 
+
+
+def test_far_cap_keeps_a_near_zero_disparity_from_deciding_the_depth_metrics():
+    # doffs 0: a disparity of 1e-30 px is a depth of 4e31; without the cap abs_rel over three pixels is ~1e30
+    calib = {"baseline": 2.0, "focal": 20.0}  # depth = 40 / d
+    gt = as_map([10.0, 4.0, 8.0])  # depths 4, 10, 5: the farthest is 10
+    pred = as_map([10.0, 1e-30, -3.0])  # right; "infinitely far"; beyond infinity
+    plain = metrics_on_depth(pred, gt, calib)
+    assert plain["abs_rel"].item() > 1e29 and plain["density"].item() == pytest.approx(2 / 3)
+    capped = metrics_on_depth(pred, gt, calib, cap_far=True)
+    # both far predictions count as 10: right for the second pixel, twice as far for the third
+    assert capped["abs_rel"].item() == pytest.approx((0 + 0 + (10 - 5) / 5) / 3)
+    assert capped["rmse"].item() == pytest.approx(math.sqrt(25 / 3))
+    assert capped["density"].item() == 1.0
+
+
+def test_far_cap_is_per_sample_and_keeps_holes_and_unknown_samples():
+    gt = torch.tensor([4.0, 9.0, 6.0, 8.0]).reshape(2, 1, 1, 2)
+    pred = torch.tensor([1.0, NAN, 2.0, 12.0]).reshape(2, 1, 1, 2)
+    assert cap_to_farthest(pred, gt).flatten().tolist()[::2] == [4.0, 6.0]
+    assert math.isnan(cap_to_farthest(pred, gt)[0, 0, 0, 1]) and cap_to_farthest(pred, gt)[1, 0, 0, 1] == 12.0
+    unknown = torch.full_like(gt, NAN)
+    assert torch.equal(cap_to_farthest(pred, unknown).nan_to_num(-1), pred.nan_to_num(-1))
+    # ground truth at or beyond infinity (d + doffs <= 0) and pixels outside valid do not set the limit
+    valid = torch.tensor([True, True, False, True]).reshape(2, 1, 1, 2)
+    assert cap_to_farthest(pred, gt, doffs=-5.0, valid=valid).flatten().tolist()[::2] == [9.0, 8.0]
+    with pytest.raises(TypeError, match="valid must be a bool tensor"):
+        cap_to_farthest(pred, gt, valid=valid.float())
+    with pytest.raises(ValueError, match="same shape"):
+        cap_to_farthest(pred, gt[..., :1])
 
 def test_exceptions():
     with pytest.raises(ValueError, match="pred must have shape"):

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from test_matching_head import TINY_ENCODER, TINY_MATCHING
 
 from mestereo.models import Du2CNN
-from mestereo.models.guidance import fill_hint_holes, row_background
+from mestereo.stereo.holes import fill_hint_holes, row_background
 
 NAN = float("nan")
 

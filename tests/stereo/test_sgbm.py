@@ -182,3 +182,56 @@ def test_wls_without_ximgproc_says_which_opencv_to_install(monkeypatch):
     for kwargs in ({"wls_lambda": 0.0}, {"wls_sigma": -1.0}):
         with pytest.raises(ValueError, match=next(iter(kwargs))):
             SGBMStereo(**kwargs)
+
+
+def occluding_square(near=14, far=4, h=48, w=96, top=12, size=24, left=40):
+    """A textured square at disparity ``near`` in front of a textured wall at ``far``: left pixel x of the wall
+    matches right pixel x - far, of the square x - near. The wall's pixels just left of the square are seen by the
+    left camera only (an occlusion ``near - far`` px wide), and those just right of it by the right one only."""
+    wall, square = torch.rand(3, h, w + far), torch.rand(3, size, size)
+    left_view, right_view = wall[..., :w].clone(), wall[..., far:far + w].clone()
+    left_view[:, top:top + size, left:left + size] = square
+    right_view[:, top:top + size, left - near:left - near + size] = square
+    return torch.stack([left_view, right_view])[None]
+
+
+def test_occlusion_fill_gives_the_rows_background():
+    pair, near, far = occluding_square(), 14, 4
+    plain = SGBMStereo(num_disparities=16)(pair)[0, 0]
+    filled = SGBMStereo(num_disparities=16, holes="background")(pair)[0, 0]
+    rows = slice(14, 34)  # the square's rows, away from its top and bottom edges
+    band = (rows, slice(40 - (near - far) + 2, 40 - 1))  # the wall the right camera cannot see
+    hole = plain[band].isnan()
+    assert hole.float().mean() > 0.5  # SGBM's left-right check leaves most of it a hole
+    # they take the wall behind, not the square in front
+    assert ((filled[band][hole] - far).abs() <= 1).float().mean() > 0.9
+    matched = plain.isfinite()
+    assert torch.equal(filled[matched], plain[matched])  # every match keeps its value
+    assert filled[3:-3].isfinite().all()
+
+
+def test_occlusion_fill_of_the_right_view_and_config():
+    pair, near, far = occluding_square(), 14, 4
+    sgbm = instantiate(compose(["backend=sgbm", "backend.holes=background", "backend.num_disparities=16"]).backend)
+    assert (sgbm.holes, sgbm.holes_window, sgbm.holes_neighbours) == ("background", 31, 3)
+    out = sgbm.match(pair)
+    torch.testing.assert_close(out["disparity"], sgbm(pair))
+    right = out["disparity_right"][0, 0]
+    # in the right view the wall right of the square (right columns 10 + 24 ...) is seen by it alone
+    plain = SGBMStereo(num_disparities=16).right_disparity(pair)[0, 0]
+    band = (slice(14, 34), slice(40 - near + 24 + 1, 40 - far + 24 - 2))
+    hole = plain[band].isnan()
+    assert hole.float().mean() > 0.5
+    assert ((right[band][hole] - far).abs() <= 1).float().mean() > 0.9
+    assert right[3:-3, :-16].isfinite().all()
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), [
+    ({"holes": "cap"}, ValueError, "holes must be None or 'background'"),
+    ({"holes": "background", "holes_window": 4}, ValueError, "holes_window must be an odd number"),
+    ({"holes_neighbours": 0}, ValueError, "holes_neighbours must be a number of hints >= 1"),
+    ({"holes_window": 3.0}, TypeError, "holes_window"),
+])
+def test_occlusion_fill_options_are_checked(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        SGBMStereo(**kwargs)
