@@ -172,7 +172,8 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
     if limit is None or h * w <= float(limit) * 1e6:
         return pipeline
     if not settings.get("tile", False):
-        need = peak_bytes(h, w, n, backend) / 1e9
+        # every SGBM preset (sgbm_wls, sgbm_filled) holds what plain SGBM holds, not a network's volumes
+        need = peak_bytes(h, w, n, "sgbm" if isinstance(pipeline.backend, SGBMStereo) else backend) / 1e9
         raise UserError(f"scene {item.get('name', '?')}: {w}x{h} images ({h * w / 1e6:.1f} Mpx, {n} exposures) "
                         f"need about {need:.1f} GB with backend={backend}, more than infer.max_megapixels={limit} "
                         "allows: run them in tiles (infer.tile=true) or raise infer.max_megapixels")

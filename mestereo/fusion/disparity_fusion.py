@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import weakref
-
 import torch
 from torch import nn
 
 from mestereo._checks import check_float, check_range, check_same_sizes, check_shape, check_tensor
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
-from mestereo.fusion.holes import fill_across_exposures, fill_holes
+from mestereo.fusion.holes import FillGuide, fill_across_exposures, fill_holes
 from mestereo.fusion.masks import all_finite, any_over, finite
 from mestereo.fusion.measures import _check_kernel, contrast_weight, well_exposedness
 from mestereo.fusion.parameters import PositiveScalar, check_real
@@ -137,12 +135,7 @@ class DisparityFusion(nn.Module):
         self.fill = fill
         self.fill_sigma = float(fill_sigma)
         self.method = method
-        self._guide: tuple[weakref.ref, torch.Tensor] | None = None
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["_guide"] = None  # a weak reference does not pickle; the guide belongs to one call
-        return state
+        self._guide = FillGuide()
 
     @property
     def needs_right(self) -> bool:
@@ -181,17 +174,13 @@ class DisparityFusion(nn.Module):
             weights = combine_weights([], [], valid=finite(disparities))
         else:
             weights = combine_weights(measures, exponents, valid=valid)
-        if self.fill and not torch.compiler.is_compiling():
-            # the guide of the edge-aware fill, for the blend of exactly these weights
-            self._guide = (weakref.ref(weights), images.detach())
+        if self.fill:
+            self._guide.remember(weights, images)
         return weights
 
     def _fill(self, fused: torch.Tensor, known: torch.Tensor, weights: torch.Tensor | None,
               images: torch.Tensor | None) -> torch.Tensor:
-        guide = self._guide
-        if images is None and guide is not None and weights is not None and guide[0]() is weights:
-            images = guide[1]
-        return fill_holes(fused, known, images, self.fill_sigma)
+        return fill_holes(fused, known, self._guide.images_for(weights, images), self.fill_sigma)
 
     def _single(self, disparities: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
         # one exposure: nothing to weigh, its map is the result

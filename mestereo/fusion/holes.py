@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import weakref
 
 import torch
 
@@ -207,3 +208,36 @@ def fused_confidence(
     agree = exp_floored(-0.5 * (err / tolerance).square())
     w = torch.where(valid, weights.to(disparities.dtype), torch.zeros_like(disparities))
     return (w * agree).sum(1).clamp(0, 1)
+
+
+class FillGuide:
+    """The left images of a fusion's last ``weights()`` call, for the edge-aware fill of the blend of exactly those
+    weights: ``blend(disparities, weights)`` is called without images, and the fill finds them here.
+
+    It holds a weak reference to the weights, so another tensor (or none) gets no guide, and it does not keep the
+    weights alive. A copy (pickle, ``copy.deepcopy``) starts empty: the guide belongs to one call.
+
+    Example:
+        >>> guide, w, images = FillGuide(), torch.ones(1, 2, 1, 4, 4), torch.rand(1, 2, 3, 4, 4)
+        >>> guide.remember(w, images)
+        >>> guide.images_for(w, None) is not None, guide.images_for(w.clone(), None)
+        (True, None)
+    """
+
+    def __init__(self) -> None:
+        self._last: tuple[weakref.ref, torch.Tensor] | None = None
+
+    def remember(self, weights: torch.Tensor, images: torch.Tensor) -> None:
+        """Keep ``images`` for these ``weights`` (not while a graph is traced: the graph holds no Python state)."""
+        if not torch.compiler.is_compiling():
+            self._last = (weakref.ref(weights), images.detach())
+
+    def images_for(self, weights: torch.Tensor | None, images: torch.Tensor | None) -> torch.Tensor | None:
+        """``images`` when given, else those remembered with ``weights`` (``None`` for any other tensor)."""
+        if images is None and self._last is not None and weights is not None and self._last[0]() is weights:
+            return self._last[1]
+        return images
+
+    def __getstate__(self) -> dict:
+        return {"_last": None}  # a weak reference does not pickle
+

@@ -18,7 +18,6 @@ from the left images (:func:`~mestereo.fusion.holes.guided_fill`).
 from __future__ import annotations
 
 import json
-import weakref
 from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
@@ -31,7 +30,7 @@ from torch import nn
 from mestereo._checks import state_dict_mismatch
 from mestereo.fusion.confidence import check_response, lr_consistency, signal_to_noise, valid_density
 from mestereo.fusion.disparity_fusion import _check_inputs
-from mestereo.fusion.holes import fill_across_exposures, fill_holes
+from mestereo.fusion.holes import FillGuide, fill_across_exposures, fill_holes
 from mestereo.fusion.masks import all_finite, all_true, any_over, finite
 from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
 from mestereo.fusion.parameters import check_real
@@ -389,7 +388,7 @@ class LearnedFusion(nn.Module):
         self.tau = float(tau)
         self.net = FusionNet(len(FEATURES), channels)
         self.residual = Residual() if residual else None
-        self._guide: tuple[weakref.ref, torch.Tensor] | None = None
+        self._guide = FillGuide()
         if weights is not None:
             self.load(weights)
 
@@ -397,11 +396,6 @@ class LearnedFusion(nn.Module):
     def needs_right(self) -> bool:
         """Whether :meth:`weights` needs the right-view disparities (left–right consistency is on)."""
         return self.consistency
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["_guide"] = None  # a weak reference does not pickle; the guide belongs to one call
-        return state
 
     def load(self, weights: str | PathLike) -> LearnedFusion:
         """Load the network's weights from a ``.safetensors`` file or a shipped name; returns ``self``."""
@@ -435,15 +429,12 @@ class LearnedFusion(nn.Module):
     ) -> torch.Tensor:
         """Normalised fusion weights ``(B, N, 1, H, W)``; 0 on invalid pixels, sum 1 over N."""
         w = masked_softmax(self.logits(disparities, images, disparities_right), finite(disparities))
-        if self.fill and not torch.compiler.is_compiling():
-            # the guide of the edge-aware fill, for the blend of exactly these weights
-            self._guide = (weakref.ref(w), images.detach())
+        if self.fill:
+            self._guide.remember(w, images)
         return w
 
     def _fill(self, fused: torch.Tensor, weights: torch.Tensor | None, images: torch.Tensor | None) -> torch.Tensor:
-        if images is None and self._guide is not None and weights is not None and self._guide[0]() is weights:
-            images = self._guide[1]
-        return fill_holes(fused, finite(fused), images, self.fill_sigma)
+        return fill_holes(fused, finite(fused), self._guide.images_for(weights, images), self.fill_sigma)
 
     def blend(
         self, disparities: torch.Tensor, weights: torch.Tensor, images: torch.Tensor | None = None

@@ -11,6 +11,7 @@ from torch import nn
 from mestereo import DisparityFusion, StereoFusionPipeline
 from mestereo.apps.tiling import TiledStereo, fit_to_memory, peak_bytes, tiled_core
 from mestereo.errors import UserError
+from mestereo.stereo import SGBMStereo
 
 
 class Pointwise(nn.Module):
@@ -110,6 +111,15 @@ def test_fit_to_memory_refuses_with_the_estimate_or_tiles():
     settings.max_megapixels = 2.0
     assert fit_to_memory(pipeline, item, settings, "du2cnn") is pipeline
 
+
+
+def test_every_sgbm_preset_gets_sgbms_estimate():
+    item = {"stereo": torch.rand(3, 2, 3, 1000, 1500), "name": "big"}
+    settings = OmegaConf.create({"max_megapixels": 1.0, "tile": False})
+    pipeline = StereoFusionPipeline(SGBMStereo(holes="background"), DisparityFusion()).eval()
+    # 265 bytes per pixel and exposure (SGBM's), not the network's 329 that an unknown name falls back to
+    with pytest.raises(UserError, match=r"need about 1.2 GB with backend=sgbm_filled"):
+        fit_to_memory(pipeline, item, settings, "sgbm_filled")
 
 def test_a_scaled_network_is_scaled_from_the_whole_image_then_tiled():
     from mestereo.models.scaled import ScaledStereo

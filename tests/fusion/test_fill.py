@@ -1,6 +1,9 @@
 """The edge-aware fill of what no exposure matched, and the fused map's confidence."""
 
+import copy
+import gc
 import math
+import pickle
 
 import pytest
 import torch
@@ -8,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mestereo import DisparityFusion
-from mestereo.fusion.holes import fill_holes, fused_confidence, guided_fill, push_pull_fill
+from mestereo.fusion.holes import FillGuide, fill_holes, fused_confidence, guided_fill, push_pull_fill
 
 NAN = float("nan")
 
@@ -112,3 +115,31 @@ def test_fused_confidence_hand_values():
     assert fused_confidence(none, torch.full_like(none, 0.5), fused).item() == 0.0
     with pytest.raises(ValueError, match="tolerance"):
         fused_confidence(d, w, fused, tolerance=0)
+
+
+def test_fill_guide_serves_only_the_weights_it_was_given():
+    guide, images = FillGuide(), torch.rand(1, 2, 3, 4, 4)
+    weights = torch.full((1, 2, 1, 4, 4), 0.5)
+    assert guide.images_for(weights, None) is None  # nothing remembered yet
+    guide.remember(weights, images)
+    assert torch.equal(guide.images_for(weights, None), images)
+    assert guide.images_for(weights.clone(), None) is None  # equal values, another tensor
+    given = torch.rand(1, 2, 3, 4, 4)
+    assert guide.images_for(weights, given) is given  # images passed to the blend win
+    for copied in (copy.deepcopy(guide), pickle.loads(pickle.dumps(guide))):
+        assert copied.images_for(weights, None) is None  # a copy starts empty
+    del weights
+    gc.collect()
+    assert guide._last[0]() is None  # the guide does not keep the weights alive
+
+
+def test_a_fusion_blend_fills_with_the_images_of_its_weights_call():
+    fusion = DisparityFusion(fill=True)
+    g = torch.Generator().manual_seed(3)
+    images = torch.rand(1, 2, 3, 16, 16, generator=g)
+    d = torch.rand(1, 2, 1, 16, 16, generator=g) * 10
+    d[:, :, :, 4:8, 4:8] = float("nan")  # a hole in every exposure
+    weights = fusion.weights(d, images)
+    # blend without images takes those of the weights call: the same as passing them
+    torch.testing.assert_close(fusion.blend(d, weights), fusion.blend(d, weights, images))
+    assert fusion.blend(d, weights).isfinite().all()
