@@ -59,16 +59,22 @@ def opencv_parts(pairs):
         merge.process([cv2.cvtColor(im, cv2.COLOR_RGB2BGR) for im in images[:, 0]])
 
 
-def test_infer_on_a_sequence_frames_per_second(benchmark, interleaved, frames, tmp_path):
+# the apps' default, and the fast choice of the README (SGBM with the same classical fill, no network)
+PIPELINES = {"default": [], "sgbm_filled": ["backend=sgbm_filled", "fusion=learned"]}
+
+
+@pytest.mark.parametrize("pipeline", list(PIPELINES))
+def test_infer_on_a_sequence_frames_per_second(benchmark, interleaved, frames, tmp_path, pipeline):
     root, pairs = frames
     runs = itertools.count()
 
     def ours():  # every run in a folder of its own (a run does not write over another's results)
-        assert run_app("infer", [f"data.root={root}", f"hydra.run.dir={tmp_path / f'run{next(runs)}'}"]) == 0
+        run_dir = f"hydra.run.dir={tmp_path / f'run{next(runs)}'}"
+        assert run_app("infer", [f"data.root={root}", run_dir, *PIPELINES[pipeline]]) == 0
 
-    info = interleaved(benchmark, f"mestereo infer, {FRAMES} frames 741x500 x3 vs OpenCV parts", ours,
+    info = interleaved(benchmark, f"mestereo infer ({pipeline}), {FRAMES} frames 741x500 x3 vs OpenCV parts", ours,
                        lambda: opencv_parts(pairs), rounds=5, calls=1, warmup=1)
     info["frames_per_second"] = FRAMES / (info["ours_ms"] / 1e3)
-    print(f"\nmestereo infer on {FRAMES} frames: {info['frames_per_second']:.2f} frames/s "
+    print(f"\nmestereo infer ({pipeline}) on {FRAMES} frames: {info['frames_per_second']:.2f} frames/s "
           f"({info['ours_ms'] / FRAMES:.0f} ms per frame; OpenCV's parts "
           f"{info['anchor_ms'] / FRAMES:.0f} ms per frame)")
