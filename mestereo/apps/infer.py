@@ -47,6 +47,7 @@ from mestereo.evaluation import visualize as vis
 from mestereo.evaluation.scene import SceneResult, build_method, hdr_config, run_scene, with_radiance
 from mestereo.fusion.holes import fused_confidence
 from mestereo.geometry import disparity_to_depth, disparity_to_points, write_ply
+from mestereo.image import write_png
 
 
 def camera(calib: Mapping[str, object]) -> dict[str, object]:
@@ -67,7 +68,7 @@ def confidence_of(result: SceneResult) -> torch.Tensor:
 def write_confidence(folder: Path, confidence: torch.Tensor) -> list[Path]:
     """``fused_confidence.pfm`` and its grey picture ``fused_confidence.png`` (black 0, white 1)."""
     return [write_map_pfm(folder / "fused_confidence.pfm", confidence),
-            vis.write_png(folder / "fused_confidence.png", vis.grey(confidence))]
+            write_png(folder / "fused_confidence.png", vis.grey(confidence))]
 
 
 def write_outputs(

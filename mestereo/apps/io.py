@@ -18,6 +18,7 @@ from mestereo.errors import UserError, user_input
 from mestereo.evaluation import visualize as vis
 from mestereo.evaluation.scene import SceneResult
 from mestereo.hdr import save_radiance, tonemap_reinhard
+from mestereo.image import write_png
 
 
 def output_dir() -> Path:
@@ -77,28 +78,28 @@ def write_scene_pictures(
     lefts, disps, weights = [], [], []
     for k, name in enumerate(result.labels):
         disp, weight = colour(result.disparities[k]), vis.grey(result.weights[k])
-        written.append(vis.write_png(folder / f"exp{k + 1}_disparity.png", disp))
-        written.append(vis.write_png(folder / f"exp{k + 1}_weight.png", weight))
+        written.append(write_png(folder / f"exp{k + 1}_disparity.png", disp))
+        written.append(write_png(folder / f"exp{k + 1}_weight.png", weight))
         lefts.append((f"{name}: left image", vis.rgb(result.left[k])))
         disps.append((f"{name}: disparity", disp))
         weights.append((f"{name}: weight", weight))
     fused, image = colour(result.fused), vis.rgb(result.fused_image)
-    written.append(vis.write_png(folder / "fused_disparity.png", fused))
-    written.append(vis.write_png(folder / "fused_image.png", image))
+    written.append(write_png(folder / "fused_disparity.png", fused))
+    written.append(write_png(folder / "fused_image.png", image))
     last_row = [("fused image (Mertens)", image)]
     if result.radiance is not None:
         last_row.append(("HDR radiance (Reinhard)", vis.rgb(tonemap_reinhard(result.radiance[None].float())[0])))
     last_row.append(("fused disparity", fused))
     if result.gt is not None:
         gt = colour(result.gt)
-        written.append(vis.write_png(folder / "gt_disparity.png", gt))
+        written.append(write_png(folder / "gt_disparity.png", gt))
         last_row.append(("ground truth", gt))
     if oracle is not None:
         picked = colour(oracle)
-        written.append(vis.write_png(folder / "oracle_disparity.png", picked))
+        written.append(write_png(folder / "oracle_disparity.png", picked))
         last_row.append(("oracle (per-pixel best exposure)", picked))
     overview = vis.grid([lefts, disps, weights, last_row])
-    written.append(vis.write_png(folder / "overview.png", overview))
+    written.append(write_png(folder / "overview.png", overview))
     return written
 
 
@@ -133,7 +134,7 @@ def write_agreement_pictures(folder: str | Path, result: SceneResult, reference:
     tiles = [("left image", image, "left.png"), ("SGBM, left-right consistent", sgbm, "sgbm_disparity.png"),
              ("fused disparity", ours, "fused_disparity.png"),
              (f"|fused - SGBM|, 0-{DISAGREEMENT_SCALE:g} px", disagreement, "disagreement.png")]
-    written = [vis.write_png(folder / name, tile) for _, tile, name in tiles]
+    written = [write_png(folder / name, tile) for _, tile, name in tiles]
     overview = vis.grid([[(t, tile) for t, tile, _ in tiles[:2]], [(t, tile) for t, tile, _ in tiles[2:]]])
-    written.append(vis.write_png(folder / "overview.png", overview))
+    written.append(write_png(folder / "overview.png", overview))
     return written

@@ -8,13 +8,11 @@ black, so holes stand out.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from PIL import Image, ImageDraw, ImageFont
-from skimage import io
 
 # (position in [0, 1], R, G, B) of the colour map's anchors
 _ANCHORS = np.array(
@@ -92,14 +90,6 @@ def rgb(image: torch.Tensor | np.ndarray) -> np.ndarray:
 
 def to_uint8(x: np.ndarray) -> np.ndarray:
     return np.round(np.clip(x, 0.0, 1.0) * 255.0).astype(np.uint8)
-
-
-def write_png(path: str | Path, image: np.ndarray) -> Path:
-    """Write a uint8 ``(H, W)`` or ``(H, W, 3)`` array as PNG (folders created)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    io.imsave(path, image, check_contrast=False)
-    return path
 
 
 def shrink(tile: np.ndarray, width: int) -> np.ndarray:

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from PIL import Image
 
 from mestereo.hdr.calibrate import calibrate_debevec
 from mestereo.hdr.exr import have_openexr, write_exr
@@ -15,7 +14,7 @@ from mestereo.hdr.merge import HDRMerge
 from mestereo.hdr.rgbe import write_hdr
 from mestereo.hdr.times import item_times
 from mestereo.hdr.tonemap import tonemap_reinhard
-from mestereo.image import to_unit_float
+from mestereo.image import to_unit_float, write_png
 
 STEM = "fused_radiance"
 
@@ -80,6 +79,5 @@ def save_radiance(folder: str | Path, radiance: torch.Tensor, stem: str = STEM, 
         paths.append(write_exr(folder / f"{stem}.exr", radiance))
     preview = tonemap_reinhard(radiance[None].float())[0]
     png = np.round(preview.permute(1, 2, 0).cpu().numpy() * 255).astype(np.uint8)
-    Image.fromarray(png).save(folder / f"{stem}.png")
-    paths.append(folder / f"{stem}.png")
+    paths.append(write_png(folder / f"{stem}.png", png))
     return paths

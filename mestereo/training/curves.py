@@ -14,6 +14,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from mestereo.evaluation import visualize as vis
+from mestereo.image import write_png
 
 
 def read_metrics(path: str | Path) -> dict[str, list[float]]:
@@ -83,4 +84,4 @@ def learning_curve(metrics_csv: str | Path, out: str | Path, keys: Sequence[str]
 
 def prediction_grid(rows: Sequence[Sequence[tuple[str, np.ndarray]]], out: str | Path) -> Path:
     """A PNG grid of labelled RGB uint8 tiles (the apps' overview layout)."""
-    return vis.write_png(out, vis.grid(rows, tile_width=320))
+    return write_png(out, vis.grid(rows, tile_width=320))
