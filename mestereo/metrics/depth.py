@@ -180,8 +180,8 @@ def cap_to_farthest(
     prediction is farther than the farthest point the scene holds.
 
     The depth evaluation protocols cap predictions at a far limit (KITTI's 80 m, NYU's 10 m); here the limit
-    is the scene's own. Without it one pixel decides the ratio metrics: a disparity of 1e-30 px with
-    ``doffs = 0`` is a depth of 1e32 baselines, and ``abs_rel`` over the image is that large. In disparity,
+    is the scene's own. Without it one pixel decides the ratio metrics: with ``doffs = 0`` a disparity of
+    1e-30 px lies 1e30 times as far as one of 1 px, and ``abs_rel`` over the image is about that large. In disparity,
     the cap also takes a prediction at or beyond infinity (``d + doffs <= 0``) to the far limit instead of
     making it a hole. Holes (NaN) stay holes. The ground truth counts where it is finite with
     ``d + doffs > 0`` (and ``valid``, when given); a sample without such a pixel is left as it is.
