@@ -65,21 +65,22 @@ def test_an_overlap_of_the_largest_disparity_lets_every_core_pixel_see_its_match
     assert not torch.equal(short[..., 6:].nan_to_num(-1), full[..., 6:].nan_to_num(-1))
 
 
-def test_sgbm_strips_match_the_whole_image_away_from_the_seams():
-    from mestereo.stereo.sgbm import SGBMStereo
-
+@pytest.mark.parametrize("holes", [None, "background"])
+def test_sgbm_strips_match_the_whole_image_away_from_the_seams(holes):
     left, right, _ = data.stereo_motorcycle()
     pair = torch.stack([torch.from_numpy(left), torch.from_numpy(right)]).permute(0, 3, 1, 2).float().div(255)[None]
     pair = pair[..., :300, :]
-    sgbm = SGBMStereo(num_disparities=96)
+    sgbm = SGBMStereo(num_disparities=96, holes=holes)  # the fill's 31 rows fit inside the strips' overlap
     full = sgbm(pair)
+    assert full.isnan().any() == (holes is None)
     overlap, core = 64, 100
     tiled = TiledStereo(sgbm, (core, 741), overlap, strips=True)(pair)
     same = (tiled == full) | (tiled.isnan() & full.isnan())
     rows = torch.arange(300)
     far = torch.stack([(rows - seam).abs() for seam in range(core, 300, core)]).min(0).values >= overlap
-    # SGBM's vertical paths cross the whole image, so a few pixels far from a seam still change
-    assert same[..., far, :].float().mean() > 0.98
+    # SGBM's vertical paths cross the whole image, so a few pixels far from a seam still change; the fill carries
+    # such a change along its row's holes, so a few more differ there (within 1 px as often, below)
+    assert same[..., far, :].float().mean() > (0.98 if holes is None else 0.97)
     close = ((tiled - full).abs() <= 1) | (tiled.isnan() & full.isnan())
     assert close[..., far, :].float().mean() > 0.995
     assert same.float().mean() < 1  # the strips did change something: the test compares two real runs
