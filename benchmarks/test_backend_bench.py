@@ -43,6 +43,8 @@ BACKENDS = {
     "du2cnn": ["backend=du2cnn"],
     "du2cnn_guided_no_hints": ["backend=du2cnn_guided", "backend.hints=false"],
     "du2cnn_guided": ["backend=du2cnn_guided"],  # the apps' default backend
+    # the same, its right views from its hint matcher with the hole rule (the mirrored pairs go to SGBM)
+    "du2cnn_guided_right_sgbm": ["backend=du2cnn_guided", "backend.right_view=sgbm"],
 }
 CUDA_SIZES = ((500, 741), (1000, 1482), (2000, 2964))
 
@@ -58,6 +60,15 @@ def pairs() -> torch.Tensor:
 
 def _backend(overrides: list[str], device: str = "cpu") -> torch.nn.Module:
     return instantiate(compose(overrides).backend).to(device).eval()
+
+
+def _both_views(net: torch.nn.Module):
+    """What the pipeline runs on the pairs (the left ones first, then the mirrored ones): all through the backend,
+    or the mirrored half through its ``right_matcher`` when it names one."""
+    right = getattr(net, "right_matcher", None)
+    if right is None:
+        return net
+    return lambda x: (net(x[: len(x) // 2]), right(x[len(x) // 2:]))
 
 
 def _seconds(fn, x, sync: bool = False) -> tuple[float, float]:
@@ -80,9 +91,9 @@ def test_backend_vs_sgbm_interleaved(benchmark, pairs):
     torch.set_num_threads(THREADS)
     cv2.setNumThreads(THREADS)
     sgbm = SGBMStereo()
-    nets = {name: _backend(overrides) for name, overrides in BACKENDS.items()}
-    for fn in (sgbm, *nets.values()):  # warm-up
-        _seconds(fn, pairs[:1])
+    nets = {name: _both_views(_backend(overrides)) for name, overrides in BACKENDS.items()}
+    for fn in (sgbm, *nets.values()):  # warm-up: one left pair and its mirrored one
+        _seconds(fn, pairs[[0, 3]])
     wall: dict[str, list[float]] = {name: [] for name in ("sgbm", *nets)}
     cpu: dict[str, list[float]] = {name: [] for name in ("sgbm", *nets)}
     for _ in range(ROUNDS):

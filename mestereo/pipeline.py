@@ -60,12 +60,16 @@ class StereoFusionPipeline(nn.Module):
         """Right-view disparities ``(B, N, 1, H, W)``: the backend run on the mirrored, swapped pair.
 
         Mirroring both views and swapping them turns the right view into a left reference whose
-        matches lie at positive disparities; the result is mirrored back. Any backend works.
+        matches lie at positive disparities; the result is mirrored back. Any backend works. A backend
+        that names a cheaper matcher for its right view (a ``right_matcher`` submodule, e.g.
+        ``pretrained_du2cnn(right_view="sgbm")``) has that matcher run on the mirrored pair instead.
         """
         check_stack(stack)
         b, n = stack.shape[:2]
         mirrored = stack.flatten(0, 1).flip(-1)[:, [1, 0]]
-        return self.backend(mirrored).flip(-1).unflatten(0, (b, n))
+        matcher = getattr(self.backend, "right_matcher", None)
+        matcher = self.backend if matcher is None else matcher
+        return matcher(mirrored).flip(-1).unflatten(0, (b, n))
 
     def forward(
         self, stack: torch.Tensor, return_intermediates: bool = False

@@ -21,6 +21,9 @@ holes_window: 31       # the rows (odd) over which that background is the median
                        #   chosen there among 1, 9, 31
 holes_neighbours: 3    # each side's hint: the median of this many nearest hints on the row (a stray one is
                        #   outvoted); chosen there among 1, 3
+right_view: network    # what gives the right views a fusion's left-right check needs: network (the network on the
+                       #   mirrored pairs) or sgbm (the hint matcher with the hole rule: the backend in about half the
+                       #   time, tied on held-out scenes, bad-3 0.0730 against 0.0726 on the sample; docs/learned_stereo.md)
 optimize:                # inference transforms of the loaded network (mestereo.models.inference.optimize_for_inference),
   channels_last: true    #   the disparities the same within float tolerance (docs/speed_network.md)
   fold_batchnorm: false  # BatchNorm is folded into the convolutions on the fly in inference anyway; folding the

@@ -188,4 +188,8 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
         tiled = ScaledStereo(TiledStereo(backend.net, core, overlap), backend.scale, backend.width, backend.reach)
     else:
         tiled = TiledStereo(backend, core, overlap, strips=strips)
+    right = getattr(backend, "right_matcher", None)
+    if right is not None:  # the backend's own matcher for the right view (SGBM): in strips too
+        tiled.right_matcher = TiledStereo(right, tiled_core(float(limit) * 1e6, w, STRIP_OVERLAP, True), STRIP_OVERLAP,
+                                          strips=True)
     return StereoFusionPipeline(tiled, pipeline.fusion).train(pipeline.training)

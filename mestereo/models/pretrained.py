@@ -23,8 +23,11 @@ from mestereo.models.checkpoint import latest, load_state_dict_strict, read_iden
 from mestereo.models.du2cnn import Du2CNN
 from mestereo.models.inference import optimize_for_inference
 from mestereo.models.scaled import ScaledStereo
+from mestereo.stereo.sgbm import SGBMStereo
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+#: What gives the right view's disparity (``pretrained_du2cnn(right_view=...)``).
+RIGHT_VIEWS = ("network", "sgbm")
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "du2cnn_compact.safetensors"
 
 
@@ -63,7 +66,7 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
                       hints: bool | None = None, max_disparity: float | str | None = None,
                       optimize: bool | Mapping[str, Any] = False, trust_hints: float | None = None,
                       holes: str | None = None, holes_window: int | None = None,
-                      holes_neighbours: int | None = None) -> nn.Module:
+                      holes_neighbours: int | None = None, right_view: str = "network") -> nn.Module:
     """The trained Du2CNN (default: the shipped compact one), ready for inference.
 
     Args:
@@ -100,6 +103,13 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             ``du2cnn_guided`` preset sets ``"background"``.
         holes_window: the rows over which that background is the median (``Du2CNN(holes_window=...)``).
         holes_neighbours: how many nearest hints on each side make that side's value (their median).
+        right_view: what gives the right view's disparity when a fusion needs it (left-right consistency):
+            ``"network"``, the network on the mirrored pair (:meth:`StereoFusionPipeline.per_exposure_right
+            <mestereo.pipeline.StereoFusionPipeline.per_exposure_right>`); ``"sgbm"``, for a network trained with
+            ``guidance``: its hint matcher alone, with the network's hole rule (``holes="background"`` when
+            ``holes`` is set), at the size the network runs at, attached as the returned module's
+            ``right_matcher``: a fifth of the network's time or less. The ``du2cnn_guided`` preset keeps
+            ``"network"`` (docs/learned_stereo.md: the two tie on held-out scenes).
 
     Returns:
         A module mapping a pair ``(B, 2, 3, H, W)`` to a disparity ``(B, 1, H, W)``, in eval mode.
@@ -127,8 +137,14 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             if not config.get("guidance"):
                 raise ValueError(f"{key}={value}: the network of {source} was trained without guidance")
             config[key] = value
+    if right_view not in RIGHT_VIEWS:
+        raise ValueError(f"right_view must be one of {RIGHT_VIEWS}, got {right_view!r}")
+    if right_view == "sgbm" and not config.get("guidance"):
+        raise ValueError(f"right_view='sgbm': the network of {source} was trained without guidance (no hint matcher)")
     net: Du2CNN = instantiate(config)
     load_state_dict_strict(net, state, source=source)
+    hole_rule = {"holes": None if net.holes is None else "background", "holes_window": net.holes_window,
+                 "holes_neighbours": net.holes_neighbours}
     net.to(map_location).eval()
     if optimize:
         options = {} if optimize is True else dict(optimize)
@@ -144,6 +160,18 @@ def pretrained_du2cnn(weights: str | PathLike | None = None, scale: float | None
             raise ValueError(f"max_disparity must be a positive number of pixels or 'auto', got {max_disparity!r}")
         else:
             scale = (1.0 if scale is None else float(scale)) * min(1.0, covered / float(max_disparity))
+    model = _sized(net, info, scale, width, reach)
+    if right_view == "sgbm":
+        # what the hint matcher gives the network, at the size the network runs at
+        matcher = SGBMStereo(**dict(config["guidance"].get("sgbm") or {}), **hole_rule)
+        if isinstance(model, ScaledStereo):
+            matcher = ScaledStereo(matcher, model.scale, model.width, model.reach).eval()
+        model.right_matcher = matcher
+    return model
+
+
+def _sized(net: Du2CNN, info: Mapping, scale: float | None, width: int | None, reach: float | None) -> nn.Module:
+    """The network as it runs on an input: as it is, or in a :class:`ScaledStereo`."""
     if reach is not None:
         return ScaledStereo(net, 1.0 if scale is None else float(scale), width, reach=reach).eval()
     if scale is not None and width is None:

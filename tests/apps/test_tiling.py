@@ -150,3 +150,15 @@ def test_the_guided_network_is_estimated_with_its_own_measured_footprint():
     # the matching network runs at the input's size: its estimate is its own, above the compact network's
     assert peak_bytes(1000, 1500, 3, "du2cnn_guided") == pytest.approx(529.0 * 1000 * 1500 * 3)
     assert peak_bytes(1000, 1500, 3, "du2cnn_guided") > peak_bytes(1000, 1500, 3, "du2cnn")
+
+
+def test_a_backends_right_matcher_is_tiled_in_strips_too():
+    backend = Pointwise()
+    backend.right_matcher = SGBMStereo(holes="background")
+    pipeline = StereoFusionPipeline(backend, DisparityFusion()).eval()
+    item = {"stereo": torch.rand(3, 2, 3, 1000, 1500), "name": "big"}
+    settings = OmegaConf.create({"max_megapixels": 1.0, "tile": True, "tile_overlap": 32})
+    tiled = fit_to_memory(pipeline, item, settings, "du2cnn_guided").backend
+    right = tiled.right_matcher
+    assert isinstance(right, TiledStereo) and right.strips and right.backend is backend.right_matcher
+    assert right.core[1] == 1500 and (right.core[0] + 2 * 64) * 1500 <= 1e6

@@ -7,11 +7,14 @@ import pytest
 import torch
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
+from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from mestereo import DisparityFusion, StereoFusionPipeline
 from mestereo.config import compose, config_dir
 from mestereo.models.pretrained import pretrained_du2cnn, read_info, shipped
 from mestereo.models.scaled import ScaledStereo
+from mestereo.stereo import SGBMStereo
 
 SHARP = shipped("du2cnn_sharp")
 
@@ -59,3 +62,30 @@ def test_it_runs_on_the_input_as_it_is_with_or_without_hints_and_scales_for_larg
     assert net.trust_hints is None and pretrained_du2cnn("du2cnn_sharp", trust_hints=3.0).trust_hints == 3.0
     assert net.holes is None and pretrained_du2cnn("du2cnn_sharp", holes="cap").holes == "cap"
     assert pretrained_du2cnn("du2cnn_sharp", holes="cap", holes_window=5).holes_window == 5
+
+
+def test_the_right_view_from_the_hint_matcher_with_the_networks_hole_rule():
+    net = pretrained_du2cnn("du2cnn_sharp", holes="background", holes_window=31, holes_neighbours=3,
+                            right_view="sgbm")
+    right = net.right_matcher
+    assert isinstance(right, SGBMStereo) and right.num_disparities == 96  # the hint matcher's options
+    assert (right.holes, right.holes_window, right.holes_neighbours) == ("background", 31, 3)
+    assert set(net.state_dict()) == set(pretrained_du2cnn("du2cnn_sharp").state_dict())  # no new weights
+    assert pretrained_du2cnn("du2cnn_sharp", right_view="sgbm").right_matcher.holes is None  # no rule, no fill
+    assert not hasattr(pretrained_du2cnn("du2cnn_sharp"), "right_matcher")
+    wide = pretrained_du2cnn("du2cnn_sharp", max_disparity=192, right_view="sgbm")
+    # at the size the network runs at, so that its 96 px cover the images as the hints' do
+    assert isinstance(wide.right_matcher, ScaledStereo) and wide.right_matcher.scale == wide.scale == 0.5
+    assert isinstance(wide.right_matcher.net, SGBMStereo)
+    pair = torch.rand(1, 2, 3, 40, 72)
+    stack = torch.stack([pair * 0.5, pair], 1)
+    with torch.inference_mode():
+        got = StereoFusionPipeline(net, DisparityFusion()).per_exposure_right(stack)
+        torch.testing.assert_close(got[:, 0], right.right_disparity(pair * 0.5), equal_nan=True)
+    assert compose(["backend=du2cnn_guided"]).backend.right_view == "network"  # the preset's
+    from_config = instantiate(compose(["backend=du2cnn_guided", "backend.right_view=sgbm"]).backend)
+    assert from_config.right_matcher.net.holes == "background"  # wrapped as the network (max_disparity: auto)
+    with pytest.raises(ValueError, match="right_view must be one of"):
+        pretrained_du2cnn("du2cnn_sharp", right_view="left")
+    with pytest.raises(ValueError, match="trained without guidance"):
+        pretrained_du2cnn(right_view="sgbm")  # the compact network has no hint matcher
