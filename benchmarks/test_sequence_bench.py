@@ -59,8 +59,10 @@ def opencv_parts(pairs):
         merge.process([cv2.cvtColor(im, cv2.COLOR_RGB2BGR) for im in images[:, 0]])
 
 
-# the apps' default, and the fast choice of the README (SGBM with the same classical fill, no network)
-PIPELINES = {"default": [], "sgbm_filled": ["backend=sgbm_filled", "fusion=learned"]}
+# the apps' default, the same with its right views from its hint matcher, and the fast choice of the README
+# (SGBM with the same classical fill, no network)
+PIPELINES = {"default": [], "default_right_sgbm": ["backend.right_view=sgbm"],
+             "sgbm_filled": ["backend=sgbm_filled", "fusion=learned"]}
 
 
 @pytest.mark.parametrize("pipeline", list(PIPELINES))
