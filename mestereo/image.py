@@ -48,4 +48,3 @@ def write_png(path: str | Path, image: np.ndarray, compress_level: int = PNG_COM
     path.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(np.ascontiguousarray(image)).save(path, format="PNG", compress_level=compress_level)
     return path
-

@@ -1,4 +1,5 @@
-"""Pictures for the apps: colour-mapped disparities, grey weight maps, an overview grid, PNG files.
+"""Pictures for the apps: colour-mapped disparities, grey weight maps, an overview grid (written by
+:func:`mestereo.image.write_png`).
 
 Only numpy, torch, scikit-image and Pillow (no OpenCV): the colour map is a piecewise-linear rainbow (dark blue -> cyan
 -> green -> yellow -> red -> dark red, perceptually ordered like the usual "turbo" maps), NaN shows

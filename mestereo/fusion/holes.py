@@ -240,4 +240,3 @@ class FillGuide:
 
     def __getstate__(self) -> dict:
         return {"_last": None}  # a weak reference does not pickle
-
