@@ -147,9 +147,11 @@ def _instance_norm(x: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
         return F.instance_norm(x, eps=eps)
     b, c, h, w = x.shape
     if x.is_contiguous(memory_format=torch.channels_last) and not x.is_contiguous():
-        # the statistics over the pixels of a (B, H*W, C) view: a reduction along rows of contiguous channels
-        var, mean = torch.var_mean(x.permute(0, 2, 3, 1).reshape(b, h * w, c), dim=1, unbiased=False)
-        var, mean = var.view(b, c, 1, 1), mean.view(b, c, 1, 1)
-    else:
-        var, mean = torch.var_mean(x, dim=(-2, -1), unbiased=False, keepdim=True)
+        # the pixels as rows of contiguous channels, (B, H*W, C): the mean is a sum along rows and the variance the
+        # diagonal of the centred Gram matrix, a matrix product (both several times faster than a strided var_mean)
+        rows = x.permute(0, 2, 3, 1).reshape(b, h * w, c)
+        centred = rows - rows.sum(1, keepdim=True).div_(h * w)
+        var = torch.bmm(centred.transpose(1, 2), centred).diagonal(dim1=1, dim2=2).unsqueeze(1).div_(h * w)
+        return centred.mul_(torch.rsqrt(var + eps)).view(b, h, w, c).permute(0, 3, 1, 2)
+    var, mean = torch.var_mean(x, dim=(-2, -1), unbiased=False, keepdim=True)
     return (x - mean).mul_(torch.rsqrt(var + eps))

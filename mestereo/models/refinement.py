@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from mestereo.geometry.warp import warp_right_to_left
-from mestereo.models.correlation import tiled_products
 from mestereo.models.lookup import lookup_cost
 
 
@@ -112,40 +112,43 @@ def warp_cost(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, 
     if needs_grad or left.shape != right.shape or not bool(torch.isfinite(disparity).all()):
         costs = [(left * warp_right_to_left(right, disparity + k)[0]).mean(1) for k in range(-radius, radius + 1)]
         return torch.stack(costs, 1)
-    return _banded_warp_cost(left, right, disparity, radius)
+    return _gathered_warp_cost(left, right, disparity, radius)
 
 
-def _banded_warp_cost(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, radius: int,
-                      budget: int = 1 << 22) -> torch.Tensor:
-    """:func:`warp_cost` without autograd, from integer-shift products (the same within float rounding).
+def _gathered_warp_cost(left: torch.Tensor, right: torch.Tensor, disparity: torch.Tensor, radius: int,
+                        budget: int = 1 << 20) -> torch.Tensor:
+    """:func:`warp_cost` without autograd, from integer-column products (the same within float rounding).
 
     The ``2 * radius + 1`` samples at ``x - d - k`` share one fractional part ``f``: each is
     ``(1 - f) * right[m] + f * right[m + 1]`` at integer columns ``m``, so every cost is the same blend
-    of two of the ``2 * radius + 2`` integer-column products ``left(x) . right(m)``. Those are read off
-    the row-tile matrix products of :func:`~mestereo.models.correlation.tiled_products` over the
-    offsets that occur (matrix products instead of bilinear samples of every channel).
+    of two of the ``2 * radius + 2`` products ``left(x) . right(m)`` at the consecutive columns
+    ``m = floor(x - d) - radius ... floor(x - d) + radius + 1``. Those columns' features are one contiguous
+    run of the channels-last right row (zero-padded), so each pixel gathers its run with one index and one
+    small matrix product gives its taps: no bilinear sample of every channel, no product it does not use.
+    Pixels go in chunks of about ``budget`` gathered values, so memory stays bounded at any size.
     """
     b, c, h, w = left.shape
+    taps = 2 * radius + 2
     xs = torch.arange(w, device=left.device, dtype=left.dtype).view(1, 1, 1, w)
     position = xs - disparity
     low = position.floor()
     frac = position - low
-    shift = xs - low  # right column low(x) = x - shift(x): tap t reads offset shift - t
-    # offsets beyond +-w read nothing but zeros: clamped there
-    lo = max(int(shift.min()) - radius - 1, -w)
-    hi = min(int(shift.max()) + radius, w)
-    taps = left.new_empty(2 * radius + 2, b * h, w)
-    shift = shift.reshape(b * h, w).long()
-    column = torch.arange(w, device=left.device)
-    for rows, products, tiled in tiled_products(left, right, lo, hi, budget):
-        # offset e of pixel x = t*T + u sits at flat index t*T*window + u*(window + 1) + hi - e of its row
-        base = (column // tiled.tile) * (tiled.tile * tiled.window) + (column % tiled.tile) * (tiled.window + 1)
-        flat = products.reshape(products.shape[0], -1)
-        for t in range(-radius, radius + 2):
-            e = (shift[rows] - t).clamp(lo, hi)
-            taps[t + radius, rows] = flat.gather(1, base + tiled.hi - e)
-    taps = taps.view(2 * radius + 2, b, 1, h, w) / c
-    costs = [(1 - frac) * taps[radius - k] + frac * taps[radius - k + 1] for k in range(-radius, radius + 1)]
+    own = left.permute(0, 2, 3, 1).reshape(-1, c)
+    # each row padded with `taps` zero columns on both sides: a run that starts beyond them reads zeros only, so
+    # the start is clamped to them and out-of-view columns need no mask
+    padded = F.pad(right.permute(0, 2, 3, 1).reshape(b * h, w, c), (0, 0, taps, taps))
+    row = w + 2 * taps
+    runs = padded.view(-1).as_strided((b * h * row - taps + 1, taps * c), (c, 1))  # run j: columns j ... j + taps - 1
+    start = (low.reshape(b * h, w).long() - radius).clamp_(-taps, w).add_(taps)
+    start = start.add_(torch.arange(b * h, device=left.device).view(-1, 1) * row).view(-1)
+    products = left.new_empty(b * h * w, taps, 1)
+    chunk = max(1, budget // (taps * c))
+    for first in range(0, b * h * w, chunk):
+        pixels = slice(first, min(b * h * w, first + chunk))
+        gathered = runs.index_select(0, start[pixels]).view(-1, taps, c)
+        torch.bmm(gathered, own[pixels].unsqueeze(-1), out=products[pixels])
+    products = products.view(b, h, w, taps).permute(3, 0, 1, 2).unsqueeze(2).div_(c)  # (taps, B, 1, H, W)
+    costs = [(1 - frac) * products[radius - k] + frac * products[radius - k + 1] for k in range(-radius, radius + 1)]
     return torch.cat(costs, 1)
 
 

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from mestereo.geometry.warp import warp_right_to_left
 from mestereo.models.convex_upsample import ConvexUpsample, convex_upsample
 from mestereo.models.correlation import band_products, correlation_1d
-from mestereo.models.refinement import _banded_warp_cost, warp_cost
+from mestereo.models.refinement import _gathered_warp_cost, warp_cost
 
 
 def _band_loop(left: np.ndarray, right: np.ndarray, low: int, high: int) -> np.ndarray:
@@ -57,7 +57,7 @@ def test_warp_cost_inference_route_equals_bilinear_warps(b, c, h, w, scale, offs
     disparity[..., 0, 0] = 2.0  # an integer: the two taps' boundary
     with torch.no_grad():
         got = warp_cost(left, right, disparity, radius)
-        strips = _banded_warp_cost(left, right, disparity, radius, budget=16)  # many small chunks
+        strips = _gathered_warp_cost(left, right, disparity, radius, budget=16)  # many small chunks
     want = _warp_reference(left, right, disparity, radius)
     torch.testing.assert_close(got, want, atol=1e-10, rtol=0)
     torch.testing.assert_close(strips, want, atol=1e-10, rtol=0)
