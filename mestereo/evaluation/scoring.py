@@ -35,12 +35,35 @@ from mestereo.evaluation.tables import (
 )
 from mestereo.metrics import (
     agreement_rate,
+    cap_to_farthest,
     depth_metrics,
     edge_band_metrics,
     help_harm,
     lr_consistent,
     metrics_on_depth,
 )
+
+
+#: The disparity-space metrics of logarithms, infinite for one prediction of 0 px (infinitely far) as they stand.
+LOG_KEYS = ("log10", "rmse_log10", "rmse_log")
+
+
+def disparity_metrics(maps: torch.Tensor, gt: torch.Tensor) -> dict[str, torch.Tensor]:
+    """:func:`~mestereo.metrics.depth_metrics` of ``maps`` ``(M, 1, H, W)`` against ``gt`` in disparity space, the
+    log metrics (:data:`LOG_KEYS`) of the maps raised to the scene's smallest ground-truth disparity
+    (:func:`~mestereo.metrics.cap_to_farthest`: no farther than the farthest point, as the depth metrics take them).
+
+    A single 0-px prediction would make them infinite; EPE, bad-k and the rest keep the maps as they are.
+
+    Example:
+        >>> gt = torch.tensor([[[[10.0, 4.0]]]]); pred = torch.tensor([[[[10.0, 0.0]]]])
+        >>> m = disparity_metrics(pred, gt)
+        >>> round(m["epe"].item(), 3), round(m["log10"].item(), 3)
+        (2.0, 0.0)
+    """
+    metrics = depth_metrics(maps, gt)
+    capped = depth_metrics(cap_to_farthest(maps, gt), gt)
+    return {**metrics, **{k: capped[k] for k in LOG_KEYS}}
 
 
 def oracle_disparity(disparities: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
@@ -104,7 +127,7 @@ def scene_rows(
         maps.append(oracle_disparity(result.disparities, result.gt)[None])
     maps = torch.cat(maps)
     gt = result.gt.expand_as(maps)
-    scores = per_map(depth_metrics(maps, gt), "disp", DISPARITY_KEYS)
+    scores = per_map(disparity_metrics(maps, gt), "disp", DISPARITY_KEYS)
     edges = per_map(edge_band_metrics(maps, gt), "disp", EDGE_KEYS)
     scores = [{**s, **e} for s, e in zip(scores, edges, strict=True)]
     if with_depth and result.calib is not None:

@@ -47,6 +47,17 @@ def scene(name, disparities, fused, gt):
                        gt=torch.tensor(gt).reshape(1, 1, 4), calib=None, evs=[-1.0, 1.0])
 
 
+def test_a_zero_disparity_has_a_finite_log_error_and_keeps_its_epe():
+    # 0 px is infinitely far: the log metrics take it as far as the farthest ground truth (4 px), EPE and bad-k
+    # take it as it is
+    result = scene("s", [[0.0, 10.0, 10.0, 4.0], [10.0, 10.0, 10.0, 4.0]], [10.0, 10.0, 10.0, 4.0],
+                   [10.0, 10.0, 10.0, 4.0])
+    row = scene_rows(result)[0]
+    assert row["disp_log10"] == pytest.approx(abs(math.log10(4 / 10)) / 4)
+    assert row["disp_rmse_log"] == pytest.approx(math.sqrt(math.log(4 / 10) ** 2 / 4))
+    assert row["disp_epe"] == pytest.approx(10 / 4) and row["disp_bad3"] == pytest.approx(1 / 4)
+
+
 def test_scene_rows_by_hand():
     # gt 10 everywhere; exposure 1 is 3 px off on two pixels, exposure 2 on the other two (one a hole)
     result = scene("s", [[10.0, 10.0, 13.0, 13.0], [13.0, NAN, 10.0, 10.0]], [10.0, 10.0, 10.0, 13.0],
