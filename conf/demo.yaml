@@ -3,8 +3,8 @@
 # confidence-aware fusion; fusion=fixed gives the paper's.
 defaults:
   - method
-  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS, chosen for the default backend too
-                                       #   (docs/fusion.md); fusion=fixed gives the paper's
+  - override fusion: learned_du2cnn_guided  # the learned fusion fitted for the default backend (docs/fusion.md);
+                                            #   fusion=fixed gives the paper's
   - _self_
 
 demo:

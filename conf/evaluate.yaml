@@ -4,8 +4,8 @@
 # every job writes its summary and the collector below writes one comparison table in the sweep folder.
 defaults:
   - method
-  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS, chosen for the default backend too
-                                       #   (docs/fusion.md); fusion=fixed gives the paper's
+  - override fusion: learned_du2cnn_guided  # the learned fusion fitted for the default backend (docs/fusion.md);
+                                            #   fusion=fixed gives the paper's
   - _self_
 
 collect: null  # a sweep folder of an earlier multirun: only collect its jobs into one table

@@ -6,8 +6,8 @@
 defaults:
   - method
   - hdr: debevec  # the left view's radiance map (fused_radiance.hdr/.exr/.png); hdr=robertson merges with Robertson's
-  - override fusion: learned_sgbm_wls  # the learned fusion fitted for SGBM + WLS, chosen for the default backend too
-                                       #   (docs/fusion.md); fusion=fixed gives the paper's
+  - override fusion: learned_du2cnn_guided  # the learned fusion fitted for the default backend (docs/fusion.md);
+                                            #   fusion=fixed gives the paper's
   - override data: folder
   - _self_
 

@@ -59,10 +59,10 @@ def test_demo_writes_every_file_and_says_where(demo):
     lines = [line for line in (out / "table.md").read_text().splitlines() if line.startswith("|")]
     assert len(lines) == 2 + EXPOSURES + 1  # header, separator, exposures, fused
     assert f"wrote {out}" in run.out
-    title = {SHIPPED: "backend=du2cnn_guided, fusion=learned_sgbm_wls",
-             "backend=sgbm": "backend=sgbm, fusion=learned_sgbm_wls",
+    title = {SHIPPED: "backend=du2cnn_guided, fusion=learned_du2cnn_guided",
+             "backend=sgbm": "backend=sgbm, fusion=learned_du2cnn_guided",
              "backend=sgbm fusion=fixed": "backend=sgbm, fusion=fixed",
-             NETWORK: "backend=du2cnn, fusion=learned_sgbm_wls"}[variant]
+             NETWORK: "backend=du2cnn, fusion=learned_du2cnn_guided"}[variant]
     assert "| fused |" in run.out and f"Motorcycle: {title}" in run.out
 
 
