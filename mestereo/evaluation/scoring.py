@@ -43,7 +43,6 @@ from mestereo.metrics import (
     metrics_on_depth,
 )
 
-
 #: The disparity-space metrics of logarithms, infinite for one prediction of 0 px (infinitely far) as they stand.
 LOG_KEYS = ("log10", "rmse_log10", "rmse_log")
 

@@ -56,7 +56,8 @@ def band_products(left: torch.Tensor, right: torch.Tensor, low: int, high: int, 
 
     Channel ``k`` holds offset ``low + k``; where ``x - e`` leaves the right view the product is 0.
     Computed as matrix products (see :func:`tiled_products`); used without autograd (the inference
-    path of :func:`correlation_1d`), the same within float rounding as the direct sums. The result is laid out channels-last.
+    path of :func:`correlation_1d`), the same within float rounding as the direct sums. The result is laid
+    out channels-last.
 
     Example:
         >>> right = torch.arange(5.0).view(1, 1, 1, 5)
