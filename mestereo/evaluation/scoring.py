@@ -35,22 +35,19 @@ from mestereo.evaluation.tables import (
 )
 from mestereo.metrics import (
     agreement_rate,
-    cap_to_farthest,
     depth_metrics,
     edge_band_metrics,
+    farthest_disparity,
     help_harm,
     lr_consistent,
     metrics_on_depth,
 )
 
-#: The disparity-space metrics of logarithms, infinite for one prediction of 0 px (infinitely far) as they stand.
-LOG_KEYS = ("log10", "rmse_log10", "rmse_log")
-
 
 def disparity_metrics(maps: torch.Tensor, gt: torch.Tensor) -> dict[str, torch.Tensor]:
-    """:func:`~mestereo.metrics.depth_metrics` of ``maps`` ``(M, 1, H, W)`` against ``gt`` in disparity space, the
-    log metrics (:data:`LOG_KEYS`) of the maps raised to the scene's smallest ground-truth disparity
-    (:func:`~mestereo.metrics.cap_to_farthest`: no farther than the farthest point, as the depth metrics take them).
+    """:func:`~mestereo.metrics.depth_metrics` of ``maps`` ``(M, 1, H, W)`` against ``gt`` in disparity space, its log
+    metrics floored at the scene's smallest ground-truth disparity (:func:`~mestereo.metrics.farthest_disparity`: no
+    prediction farther than the farthest point, as the depth metrics take them).
 
     A single 0-px prediction would make them infinite; EPE, bad-k and the rest keep the maps as they are.
 
@@ -60,9 +57,7 @@ def disparity_metrics(maps: torch.Tensor, gt: torch.Tensor) -> dict[str, torch.T
         >>> round(m["epe"].item(), 3), round(m["log10"].item(), 3)
         (2.0, 0.0)
     """
-    metrics = depth_metrics(maps, gt)
-    capped = depth_metrics(cap_to_farthest(maps, gt), gt)
-    return {**metrics, **{k: capped[k] for k in LOG_KEYS}}
+    return depth_metrics(maps, gt, log_floor=farthest_disparity(gt))
 
 
 def oracle_disparity(disparities: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:

@@ -39,6 +39,7 @@ def depth_metrics(
     min_value: float | None = None,
     max_value: float | None = None,
     ssim_window: int = 11,
+    log_floor: torch.Tensor | float | None = None,
 ) -> dict[str, torch.Tensor]:
     r"""Error metrics of a predicted map against its ground truth, one value per sample.
 
@@ -68,7 +69,7 @@ def depth_metrics(
       ``rmse_log10`` :math:`= \sqrt{\frac{1}{|T|}\sum (\log_{10} y - \log_{10} y^*)^2}`, the
       paper's equation 8 as printed (a root-mean-square of log differences, base 10).
       ``rmse_log`` is the same with natural logarithms (Eigen's "RMSE log"). A prediction
-      :math:`\le 0` has an infinite log error (pass ``min_value`` to clamp).
+      :math:`\le 0` has an infinite log error (pass ``min_value`` to clamp, or ``log_floor``).
     - ``delta1..3``: fraction of :math:`T` with :math:`\max(y/y^*, y^*/y) < 1.25^k`; a
       prediction :math:`\le 0` fails.
     - ``ssim``: mean SSIM (:func:`kornia.metrics.ssim`, Gaussian window of ``ssim_window`` taps)
@@ -94,6 +95,9 @@ def depth_metrics(
         min_value: if given, ground truth below it is invalid and predictions are clamped up to it.
         max_value: if given, ground truth above it is invalid and predictions are clamped down to it.
         ssim_window: odd number of taps of the SSIM window.
+        log_floor: if given (a number or a ``(B,)`` tensor), predictions below it count as it in the three log
+            metrics only, e.g. :func:`farthest_disparity`, the scene's far limit in disparity, so that one
+            prediction of 0 px (infinitely far) does not make them infinite; the other metrics keep the prediction.
 
     Returns:
         dict from metric name to a ``(B,)`` tensor in the promoted dtype of ``pred``, ``gt`` and float32:
@@ -140,7 +144,11 @@ def depth_metrics(
     y = torch.where(evaluated, pred, one)
     y_gt = torch.where(evaluated, gt, one)
     error = y - y_gt
-    log_error = y.clamp_min(0).log() - y_gt.log()  # -inf where y <= 0
+    logged = y
+    if log_floor is not None:
+        floor = torch.as_tensor(log_floor, dtype=dtype, device=gt.device)
+        logged = torch.maximum(y, floor.reshape(-1, 1, 1, 1) if floor.ndim else floor)
+    log_error = logged.clamp_min(0).log() - y_gt.log()  # -inf where it is <= 0
     ratio = torch.where(y > 0, torch.maximum(y / y_gt, y_gt / y), torch.full_like(y, float("inf")))
 
     def mean(x: torch.Tensor) -> torch.Tensor:
@@ -194,10 +202,28 @@ def cap_to_farthest(
         [11.0, 4.0, 4.0, nan]
     """
     _check_map(disp_pred, "disp_pred")
-    _check_map(disp_gt, "disp_gt")
     if disp_pred.shape != disp_gt.shape:
         raise ValueError(f"disp_pred {tuple(disp_pred.shape)} and disp_gt {tuple(disp_gt.shape)} "
                          "must have the same shape")
+    smallest = farthest_disparity(disp_gt, doffs, valid).view(-1, 1, 1, 1)
+    floor = torch.where(torch.isfinite(smallest), smallest, torch.full_like(smallest, -float("inf")))
+    floor = floor.to(disp_pred.dtype)
+    return torch.where(torch.isfinite(disp_pred), torch.maximum(disp_pred, floor), disp_pred)
+
+
+def farthest_disparity(
+    disp_gt: torch.Tensor, doffs: CameraValue = 0.0, valid: torch.Tensor | None = None
+) -> torch.Tensor:
+    """The smallest known ground-truth disparity of each sample, the scene's farthest point: ``(B, 1, H, W) -> (B,)``.
+
+    The ground truth counts where it is finite with ``d + doffs > 0`` (and ``valid``, when given); a sample without
+    such a pixel gets ``inf``. ``doffs`` a number or a ``(B,)`` tensor.
+
+    Example:
+        >>> farthest_disparity(torch.tensor([[[[10.0, 4.0], [8.0, float("nan")]]]]))
+        tensor([4.])
+    """
+    _check_map(disp_gt, "disp_gt")
     offset = torch.as_tensor(doffs, dtype=disp_gt.dtype, device=disp_gt.device).reshape(-1, 1, 1, 1)
     known = torch.isfinite(disp_gt) & (disp_gt + offset > 0)
     if valid is not None:
@@ -205,10 +231,7 @@ def cap_to_farthest(
             raise TypeError(f"valid must be a bool tensor of shape {tuple(disp_gt.shape)}, got "
                             f"{getattr(valid, 'dtype', type(valid).__name__)} {tuple(getattr(valid, 'shape', ()))}")
         known &= valid
-    smallest = torch.where(known, disp_gt, torch.full_like(disp_gt, float("inf"))).amin(dim=(1, 2, 3), keepdim=True)
-    floor = torch.where(torch.isfinite(smallest), smallest, torch.full_like(smallest, -float("inf")))
-    floor = floor.to(disp_pred.dtype)
-    return torch.where(torch.isfinite(disp_pred), torch.maximum(disp_pred, floor), disp_pred)
+    return torch.where(known, disp_gt, torch.full_like(disp_gt, float("inf"))).amin(dim=(1, 2, 3))
 
 
 def metrics_on_depth(

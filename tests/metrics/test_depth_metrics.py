@@ -9,7 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from skimage.metrics import structural_similarity
 
-from mestereo.metrics import DEPTH_KEYS, STEREO_KEYS, cap_to_farthest, depth_metrics, metrics_on_depth
+from mestereo.metrics import (
+    DEPTH_KEYS,
+    STEREO_KEYS,
+    cap_to_farthest,
+    depth_metrics,
+    farthest_disparity,
+    metrics_on_depth,
+)
 
 NAN = float("nan")
 
@@ -264,3 +271,24 @@ def test_laws_perfect_prediction_and_scale_invariance(seed, scale):
     for key in ("abs_rel", "log10", "rmse_log10", "rmse_log", "delta1", "delta2", "delta3", "ssim"):
         assert scaled[key].item() == pytest.approx(base[key].item(), rel=1e-9, abs=1e-12), key
     assert scaled["rmse"].item() == pytest.approx(scale * base["rmse"].item(), rel=1e-9)
+
+
+def test_farthest_disparity_per_sample_with_offsets_and_valid():
+    gt = torch.tensor([[[[10.0, 4.0, math.nan]]], [[[-1.0, 6.0, 3.0]]]])
+    assert farthest_disparity(gt).tolist() == [4.0, 3.0]  # -1 px is unknown ground truth
+    assert farthest_disparity(gt, doffs=torch.tensor([0.0, 2.0])).tolist() == [4.0, -1.0]  # -1 + 2 > 0 counts
+    valid = torch.tensor([[[[True, False, True]]], [[[False, False, False]]]])
+    assert farthest_disparity(gt, valid=valid).tolist() == [10.0, math.inf]  # a sample with nothing known
+    with pytest.raises(TypeError, match="valid must be a bool tensor"):
+        farthest_disparity(gt, valid=valid.float())
+
+
+def test_log_floor_changes_the_log_metrics_alone():
+    gt = torch.tensor([[[[10.0, 4.0]]], [[[10.0, 5.0]]]])
+    pred = torch.tensor([[[[10.0, 0.0]]], [[[8.0, 5.0]]]])
+    plain = depth_metrics(pred, gt)
+    floored = depth_metrics(pred, gt, log_floor=torch.tensor([4.0, 4.0]))
+    assert math.isinf(plain["log10"][0]) and floored["log10"][0] == pytest.approx(0.0, abs=1e-7)
+    assert floored["rmse_log"][1] == pytest.approx(math.sqrt(math.log(8 / 10) ** 2 / 2))  # 8 px is above the floor
+    for key in (k for k in plain if k not in ("log10", "rmse_log10", "rmse_log")):
+        torch.testing.assert_close(floored[key], plain[key], equal_nan=True)
