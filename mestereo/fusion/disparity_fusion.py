@@ -154,7 +154,7 @@ class DisparityFusion(nn.Module):
         if not self.contrast.is_off:
             filled = disparities
             if not complete:
-                filled = fill_across_exposures(disparities, valid, torch.ones_like(disparities))
+                filled = fill_across_exposures(disparities, valid)
             measures.append(contrast_weight(filled, self.median_kernel))
             exponents.append(self.contrast.exponent(dt))
         if not self.exposure.is_off:

@@ -7,7 +7,7 @@ import weakref
 
 import torch
 
-from mestereo.fusion.masks import all_true, any_over, finite
+from mestereo.fusion.masks import all_true, finite
 from mestereo.fusion.measures import grey
 from mestereo.fusion.pyramid import pyr_down, pyr_up
 from mestereo.numerics import exp_floored
@@ -48,7 +48,9 @@ def push_pull_fill(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
     return torch.where(valid, x, estimate)
 
 
-def fill_across_exposures(disparities: torch.Tensor, valid: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+def fill_across_exposures(
+    disparities: torch.Tensor, valid: torch.Tensor, weights: torch.Tensor | None = None
+) -> torch.Tensor:
     """Give each invalid disparity the weighted mean of the exposures valid at that pixel.
 
     Pixels where no exposure is valid are filled spatially with :func:`push_pull_fill`.
@@ -56,17 +58,20 @@ def fill_across_exposures(disparities: torch.Tensor, valid: torch.Tensor, weight
     Args:
         disparities: ``(B, N, 1, H, W)`` (NaN where invalid).
         valid: bool ``(B, N, 1, H, W)``.
-        weights: ``(B, N, 1, H, W)``, used where valid.
+        weights: ``(B, N, 1, H, W)``, used where valid; ``None``: equal weights (the plain mean, in fewer passes).
     """
-    w = torch.where(valid, weights, torch.zeros_like(weights))
     d = torch.where(valid, disparities, torch.zeros_like(disparities))
-    total = w.sum(1, keepdim=True)
-    any_valid = any_over(valid, 1, keepdim=True)
-    mean = (w * d).sum(1, keepdim=True) / torch.where(total > 0, total, torch.ones_like(total))
-    # where the weights of the valid exposures are all zero, fall back to their plain mean
     count = valid.sum(1, keepdim=True).to(d.dtype)
+    any_valid = count > 0
+    # the plain mean also where the weights of the valid exposures are all zero
     plain = d.sum(1, keepdim=True) / count.clamp_min(1)
-    mean = torch.where(total > 0, mean, plain)
+    if weights is None:
+        mean = plain
+    else:
+        w = torch.where(valid, weights, torch.zeros_like(weights))
+        total = w.sum(1, keepdim=True)
+        mean = (w * d).sum(1, keepdim=True) / torch.where(total > 0, total, torch.ones_like(total))
+        mean = torch.where(total > 0, mean, plain)
     if torch.compiler.is_compiling() or any_valid.is_meta or not bool(any_valid.all()):
         mean = push_pull_fill(mean[:, 0], any_valid[:, 0]).unsqueeze(1)
     return torch.where(valid, disparities, mean.expand_as(disparities))

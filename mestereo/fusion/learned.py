@@ -35,6 +35,7 @@ from mestereo.fusion.masks import all_finite, all_true, any_over, finite
 from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
 from mestereo.fusion.parameters import check_real
 from mestereo.fusion.weights import weighted_median
+from mestereo.numerics import lower_median
 
 #: The per-exposure input channels of the network, in order.
 FEATURES = (
@@ -101,11 +102,10 @@ def fusion_features(
     valid = finite(disparities)
     filled = disparities
     if not complete:
-        filled = fill_across_exposures(disparities, valid, torch.ones_like(disparities))
+        filled = fill_across_exposures(disparities, valid)
     med = stack_median(disparities).to(dt)
     relative = (filled / med - 1).clamp(-4, 4)
-    masked = torch.where(valid, disparities, torch.full_like(disparities, float("nan")))
-    pixel = masked.nanmedian(dim=1, keepdim=True).values
+    pixel = lower_median(disparities.unbind(1)).unsqueeze(1)  # of the valid exposures; NaN where none is
     pixel = torch.where(pixel.isfinite(), pixel, filled.mean(1, keepdim=True))
     deviation = torch.tanh((filled - pixel) / 2)
     if disparities_right is None:

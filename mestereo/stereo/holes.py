@@ -12,6 +12,7 @@ import torch
 import torch.nn.functional as F
 
 from mestereo._checks import check_float, check_shape, check_tensor
+from mestereo.numerics import lower_median
 
 HOLE_RULES = ("cap", "background")
 
@@ -66,20 +67,7 @@ def _nearest_on_row(rows_of_hints: torch.Tensor, rows: torch.Tensor, columns: to
             column = torch.where(column >= 1, last[rows, (column - 1).clamp(min=0)].long(), -1)
         value = rows_of_hints[rows, column.clamp(min=0)]
         found.append(torch.where(column >= 0, value, torch.full_like(value, float("nan"))))
-    return found[0] if count == 1 else _lower_median(found)
-
-
-def _lower_median(values: list[torch.Tensor]) -> torch.Tensor:
-    """The lower median of the finite ones of a few equally shaped tensors, pixel by pixel (NaN where none is):
-    an odd-even transposition sort of the list (NaN sorted last as infinity), as ``nanmedian`` over a stacked
-    dimension would give, without its cost on a dimension of a few elements."""
-    count = torch.stack([v.isfinite() for v in values]).sum(0)
-    order = [v.nan_to_num(float("inf")) for v in values]
-    for step in range(len(order)):
-        for i in range(step % 2, len(order) - 1, 2):
-            order[i], order[i + 1] = torch.minimum(order[i], order[i + 1]), torch.maximum(order[i], order[i + 1])
-    median = torch.gather(torch.stack(order), 0, ((count - 1).clamp(min=0) // 2)[None])[0]
-    return torch.where(count > 0, median, torch.full_like(median, float("nan")))
+    return found[0] if count == 1 else lower_median(found)
 
 
 def fill_hint_holes(disparity: torch.Tensor, hints: torch.Tensor, rule: str = "cap", window: int = 1,

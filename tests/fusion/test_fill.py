@@ -11,7 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mestereo import DisparityFusion
-from mestereo.fusion.holes import FillGuide, fill_holes, fused_confidence, guided_fill, push_pull_fill
+from mestereo.fusion.holes import (
+    FillGuide,
+    fill_across_exposures,
+    fill_holes,
+    fused_confidence,
+    guided_fill,
+    push_pull_fill,
+)
 
 NAN = float("nan")
 
@@ -143,3 +150,20 @@ def test_a_fusion_blend_fills_with_the_images_of_its_weights_call():
     # blend without images takes those of the weights call: the same as passing them
     torch.testing.assert_close(fusion.blend(d, weights), fusion.blend(d, weights, images))
     assert fusion.blend(d, weights).isfinite().all()
+
+
+def test_fill_across_exposures_hand_values():
+    # three exposures (rows) of three pixels: pixel 0 has 2 and 6, pixel 1 nothing, pixel 2 has 4 and 8
+    d = torch.tensor([[2.0, NAN, 4.0], [NAN, NAN, 8.0], [6.0, NAN, NAN]]).view(1, 3, 1, 1, 3)
+    valid = d.isfinite()
+    equal = fill_across_exposures(d, valid)
+    # the middle exposure: pixel 0 the mean 4 of 2 and 6, pixel 1 (no exposure) pushed and pulled from its
+    # neighbours' means 4 and 6, pixel 2 its own 8
+    assert equal[0, 1, 0, 0].tolist() == [4.0, 5.0, 8.0]
+    w = torch.tensor([[3.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]]).view(1, 3, 1, 1, 3)
+    weighted = fill_across_exposures(d, valid, w)
+    assert weighted[0, 1, 0, 0, 0].item() == (3 * 2.0 + 1 * 6.0) / 4
+    assert weighted[0, 2, 0, 0, 2].item() == 6.0  # the valid ones' weights are all 0: the plain mean of 4 and 8
+    assert torch.equal(weighted[valid], d[valid]) and torch.equal(equal[valid], d[valid])
+    # equal weights given explicitly: the same maps, bit for bit
+    assert torch.equal(fill_across_exposures(d, valid, torch.ones_like(d)), equal)
