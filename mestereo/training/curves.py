@@ -76,10 +76,7 @@ def learning_curve(metrics_csv: str | Path, out: str | Path, keys: Sequence[str]
                 draw.text((4, y - 6), f"1e{k}", fill=(0, 0, 0))
         draw.text((plot[0], plot[3] + 6), f"step {int(x0)}", fill=(0, 0, 0))
         draw.text((plot[2] - 70, plot[3] + 6), f"step {int(steps.max())}", fill=(0, 0, 0))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    image.save(out)
-    return out
+    return write_png(out, np.asarray(image))
 
 
 def prediction_grid(rows: Sequence[Sequence[tuple[str, np.ndarray]]], out: str | Path) -> Path:
