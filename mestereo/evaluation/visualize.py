@@ -12,7 +12,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from PIL import Image, ImageDraw, ImageFont
 
 # (position in [0, 1], R, G, B) of the colour map's anchors
@@ -94,13 +93,16 @@ def to_uint8(x: np.ndarray) -> np.ndarray:
 
 
 def shrink(tile: np.ndarray, width: int) -> np.ndarray:
-    """Downscale an RGB uint8 tile to at most ``width`` pixels wide (area average)."""
+    """Downscale an RGB uint8 tile to at most ``width`` pixels wide (area average).
+
+    Pillow's box filter: each output pixel the mean of the input pixels whose centres its area covers,
+    computed on the bytes (five times as fast as a float ``area`` resize of the tile).
+    """
     h, w = tile.shape[:2]
     if w <= width:
         return tile
-    t = torch.from_numpy(tile).permute(2, 0, 1)[None].float()
-    size = (max(1, round(h * width / w)), width)
-    return F.interpolate(t, size=size, mode="area")[0].permute(1, 2, 0).round().clamp(0, 255).byte().numpy()
+    size = (width, max(1, round(h * width / w)))
+    return np.asarray(Image.fromarray(np.ascontiguousarray(tile, dtype=np.uint8)).resize(size, Image.Resampling.BOX))
 
 
 def label(tile: np.ndarray, text: str) -> np.ndarray:

@@ -38,3 +38,9 @@ def test_grey_weights_and_shrinking():
     grey = vis.grey(torch.tensor([[[0.0, 0.5, 1.0]]]))
     assert grey[0, :, 0].tolist() == [0, 128, 255] and (grey[..., 0] == grey[..., 2]).all()
     assert vis.shrink(np.full((40, 800, 3), 200, np.uint8), 400).shape == (20, 400, 3)
+    # the mean of the pixels whose centres each output covers: 4 columns into 2 (pairs), 3 into 2 (the first
+    # output's area [0, 1.5) holds the centres 0.5 and 1.5, the second's [1.5, 3) only 2.5)
+    for values, want in (([0, 90, 180, 30], [45, 105]), ([0, 90, 180], [45, 180])):
+        row = np.repeat(np.array([values], np.uint8)[..., None], 3, axis=-1).repeat(2, axis=0)
+        small = vis.shrink(row, 2)
+        assert small.shape == (1, 2, 3) and small[0, :, 0].tolist() == want
