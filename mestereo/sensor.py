@@ -160,9 +160,9 @@ def recorded_noise_std(
         >>> bool(n[..., 0] > n[..., 1])  # the response steepens near black
         True
     """
-    s = inverse_camera_response(g, response, gamma).clamp(0, 1)
-    sigma_s = noise_std(s, full_well=full_well, read_noise=read_noise) * GREY_NOISE_GAIN
-    up = camera_response((s + sigma_s).clamp(max=1.0), response, gamma)
-    down = camera_response((s - sigma_s).clamp(min=0.0), response, gamma)
-    sigma_g = (up - down) / 2
-    return (sigma_g**2 + QUANTISATION_STD**2).sqrt()
+    # in place on the fresh intermediates (the same values, fewer passes over new memory)
+    s = inverse_camera_response(g, response, gamma).clamp_(0, 1)
+    sigma_s = noise_std(s, full_well=full_well, read_noise=read_noise).mul_(GREY_NOISE_GAIN)
+    up = camera_response(torch.add(s, sigma_s).clamp_(max=1.0), response, gamma)
+    down = camera_response(torch.sub(s, sigma_s).clamp_(min=0.0), response, gamma)
+    return up.sub_(down).mul_(0.5).square_().add_(QUANTISATION_STD**2).sqrt_()  # the half difference, with rounding

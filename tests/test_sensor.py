@@ -88,9 +88,10 @@ def test_recorded_noise_is_the_linear_noise_for_a_linear_response():
     torch.testing.assert_close(sensor.recorded_noise_std(g, response="gamma", gamma=1.0), ref, rtol=1e-12, atol=0)
 
 
-def test_recorded_noise_gradcheck():
+@pytest.mark.parametrize("response", ["srgb", "gamma"])
+def test_recorded_noise_gradcheck(response):
     g = torch.linspace(0.05, 0.95, 6, dtype=torch.float64).view(1, 1, 1, 6).requires_grad_()
-    assert torch.autograd.gradcheck(lambda x: sensor.recorded_noise_std(x), (g,))
+    assert torch.autograd.gradcheck(lambda x: sensor.recorded_noise_std(x, response=response), (g,))
 
 
 def test_sensor_module_sits_at_the_ground_rank():
