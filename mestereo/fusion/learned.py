@@ -34,6 +34,7 @@ from mestereo.fusion.holes import FillGuide, fill_across_exposures, fill_holes
 from mestereo.fusion.masks import all_finite, all_true, any_over, finite
 from mestereo.fusion.measures import contrast_weight, grey, well_exposedness
 from mestereo.fusion.parameters import check_real
+from mestereo.fusion.scratch import Scratch
 from mestereo.fusion.weights import weighted_median
 from mestereo.numerics import lower_median
 
@@ -70,6 +71,7 @@ def fusion_features(
     response: str = "srgb",
     sigma: float = 0.2,
     tau: float = 1.0,
+    out: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The network's inputs per exposure and pixel: ``(B, N, 1, H, W)``, ``(B, N, 3, H, W)`` -> ``(B, N, 13, H, W)``.
 
@@ -89,6 +91,9 @@ def fusion_features(
     - ``grey``: the grey image;
     - ``log_consistency``, ``log_snr``, ``log_density``, ``log_exposure``: ``log(max(m, 1e-4)) / 4`` of the four
       measures, so that a linear layer can form the product of their powers (the confident preset's weights).
+
+    ``out``: a tensor of the result's shape and dtype to write the features into (without autograd), e.g. one
+    kept between calls (:class:`~mestereo.fusion.scratch.Scratch`); returned.
 
     Example:
         >>> f = fusion_features(10 + torch.rand(1, 3, 1, 8, 8), torch.rand(1, 3, 3, 8, 8))
@@ -119,7 +124,14 @@ def fusion_features(
     measures = [consistency, snr, density, exposure]
     logs = [torch.log(m.clamp_min(1e-4)) / 4 for m in measures]
     channels = [relative, deviation, valid.to(dt), *measures[:2], density, exposure, contrast, grey(images), *logs]
-    features = torch.cat([c.to(dt) for c in channels], dim=2)
+    channels = [c.to(dt) for c in channels]
+    if out is None:
+        features = torch.cat(channels, dim=2)
+    else:
+        shape = (*disparities.shape[:2], len(FEATURES), *disparities.shape[-2:])
+        if tuple(out.shape) != shape or out.dtype != dt:
+            raise ValueError(f"out must have shape {shape} and dtype {dt}, got {tuple(out.shape)} {out.dtype}")
+        features = torch.cat(channels, dim=2, out=out)
     return features.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)  # in place: the concatenation is a new tensor
 
 
@@ -389,6 +401,7 @@ class LearnedFusion(nn.Module):
         self.net = FusionNet(len(FEATURES), channels)
         self.residual = Residual() if residual else None
         self._guide = FillGuide()
+        self._features = Scratch()  # the 13 full-resolution feature maps of each exposure, reused in inference
         if weights is not None:
             self.load(weights)
 
@@ -420,7 +433,9 @@ class LearnedFusion(nn.Module):
         """The network's logit per exposure and pixel ``(B, N, 1, H, W)`` (before the masked softmax)."""
         _check_inputs(disparities, images, disparities_right, self.needs_right)
         right = disparities_right if self.consistency else None
-        features = fusion_features(disparities, images, right, self.window, self.response, self.sigma, self.tau)
+        b, n, _, h, w = disparities.shape
+        out = self._features.get((b, n, len(FEATURES), h, w), disparities.dtype, disparities.device)
+        features = fusion_features(disparities, images, right, self.window, self.response, self.sigma, self.tau, out)
         param = next(self.net.parameters())
         return self.net(features.to(param.dtype)).to(disparities.dtype)
 

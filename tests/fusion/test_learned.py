@@ -182,6 +182,26 @@ def test_features_are_finite_and_follow_their_definitions():
     assert (fusion_features(d, im)[:, :, FEATURES.index("consistency")] == 0).all()
 
 
+def test_features_written_into_a_given_tensor_and_a_kept_one_between_calls():
+    d, im, right = _inputs(holes=0.2)
+    want = fusion_features(d, im, right)
+    out = torch.full_like(want, float("nan"))
+    assert fusion_features(d, im, right, out=out) is out and torch.equal(out, want)
+    with pytest.raises(ValueError, match="out must have shape"):
+        fusion_features(d, im, right, out=torch.empty(1, 2, 3))
+    with pytest.raises(ValueError, match="out must have shape"):
+        fusion_features(d, im, right, out=want.double())
+    # in inference the fusion keeps its features' tensor: a second stack, then a stack of another size, give what
+    # a fresh fusion gives them
+    fusion, fresh = _trained(), _trained()
+    d2, im2, right2 = _inputs(seed=3, holes=0.4)
+    d3, im3, right3 = (t[..., :9, :11].contiguous() for t in (d2, im2, right2))
+    with torch.inference_mode():
+        fusion(d, im, right)
+        for stack in ((d2, im2, right2), (d3, im3, right3)):
+            assert torch.equal(fusion(*stack).nan_to_num(-1), copy.deepcopy(fresh)(*stack).nan_to_num(-1))
+
+
 def _reference_net(net: FusionNet, features: torch.Tensor) -> torch.Tensor:
     """FusionNet as its docstring defines it, op by op: 2x2 means, the stem, Deep Sets context as a 1x1
     convolution of the concatenation [x, mean, max], the U-Net with a concatenated skip, the per-pixel term."""
