@@ -77,17 +77,30 @@ def fill_across_exposures(
     return torch.where(valid, disparities, mean.expand_as(disparities))
 
 
-def _shifted(x: torch.Tensor, dy: int, dx: int) -> torch.Tensor:
-    """``x`` moved by ``(dy, dx)`` pixels with the edge repeated: ``out[i, j] = x[i + dy, j + dx]``."""
-    h, w = x.shape[-2:]
-    rows = (torch.arange(h, device=x.device) + dy).clamp(0, h - 1)
-    cols = (torch.arange(w, device=x.device) + dx).clamp(0, w - 1)
-    return x[..., rows, :][..., cols]
+def _pull(estimate: torch.Tensor, est_guide: torch.Tensor, fine_guide: torch.Tensor, at: tuple[torch.Tensor, ...],
+          inv: float) -> torch.Tensor:
+    """The joint-bilateral pull of :func:`guided_fill` at the fine pixels ``at`` (batch, row and column indices):
+    the coarse ``estimate`` ``(B, C, h, w)`` of the 3 x 3 coarse neighbours of each, weighted by the distance
+    of the coarse guide ``est_guide`` from the pixel's own ``fine_guide`` ``(B, G, H, W)``; ``(n, C)``.
 
-
-def _guide_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Squared colour distance, summed over the guide's channels: ``(B, C, H, W)`` x2 -> ``(B, 1, H, W)``."""
-    return (a - b).square().sum(1, keepdim=True)
+    The neighbours of fine pixel ``(i, j)`` are the coarse pixels under ``(i + dy, j + dx)``, ``dy, dx`` in
+    ``{-2, 0, 2}``, the edge repeated; only the pixels that need a value are computed (a fused map has few).
+    """
+    b, i, j = at
+    h, w = fine_guide.shape[-2:]
+    own_guide = fine_guide[b, :, i, j]
+    total = weight = None
+    for dy in (-2, 0, 2):
+        rows = (i + dy).clamp(0, h - 1) // 2
+        for dx in (-2, 0, 2):
+            cols = (j + dx).clamp(0, w - 1) // 2
+            spatial = math.exp(-0.5 * (dy * dy + dx * dx) / 4.0)
+            distance = (own_guide - est_guide[b, :, rows, cols]).square().sum(1, keepdim=True)
+            wt = spatial * (exp_floored(-distance * inv) + 1e-6)
+            value = wt * estimate[b, :, rows, cols]
+            total = value if total is None else total + value
+            weight = wt if weight is None else weight + wt
+    return total / weight
 
 
 def guided_fill(x: torch.Tensor, valid: torch.Tensor, guide: torch.Tensor, sigma: float = 0.1) -> torch.Tensor:
@@ -144,22 +157,17 @@ def guided_fill(x: torch.Tensor, valid: torch.Tensor, guide: torch.Tensor, sigma
             estimate = torch.where(has, own, torch.zeros_like(own))
             est_guide = torch.where(gd > 1e-8, own_guide, guides[level])
             continue
-        size = tuple(n.shape[-2:])
-        # coarse neighbours of every fine pixel: nearest upsampling, then shifts of 2 fine pixels
-        up = torch.cat([estimate, est_guide], 1).repeat_interleave(2, -2).repeat_interleave(2, -1)
-        up = up[..., : size[0], : size[1]]
+        # the pixels without a value of their own at this level take the pull from the coarser level
+        missing = ~has.all(1)
         fine_guide = guides[level]
-        total = torch.zeros_like(own)
-        weight = torch.zeros_like(own[:, :1])
-        for dy in (-2, 0, 2):
-            for dx in (-2, 0, 2):
-                q = _shifted(up, dy, dx)
-                spatial = math.exp(-0.5 * (dy * dy + dx * dx) / 4.0)
-                w = spatial * (exp_floored(-_guide_distance(fine_guide, q[:, c:]) * inv) + 1e-6)
-                total = total + w * q[:, :c]
-                weight = weight + w
-        pulled = total / weight
-        estimate = torch.where(has, own, pulled)
+        filled = torch.where(has, own, torch.zeros_like(own))
+        if bool(missing.any()):
+            at = missing.nonzero(as_tuple=True)
+            rows = filled.permute(0, 2, 3, 1)  # (B, h, w, C): one row of channels per pixel
+            pulled = _pull(estimate, est_guide, fine_guide, at, inv)
+            keep = has.permute(0, 2, 3, 1)[at]
+            filled = rows.index_put(at, torch.where(keep, rows[at], pulled)).permute(0, 3, 1, 2)
+        estimate = filled
         est_guide = torch.where(gd > 1e-8, own_guide, fine_guide)
     return torch.where(valid, x, estimate)
 

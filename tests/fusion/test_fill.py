@@ -19,6 +19,7 @@ from mestereo.fusion.holes import (
     guided_fill,
     push_pull_fill,
 )
+from mestereo.fusion.pyramid import pyr_down
 
 NAN = float("nan")
 
@@ -167,3 +168,64 @@ def test_fill_across_exposures_hand_values():
     assert torch.equal(weighted[valid], d[valid]) and torch.equal(equal[valid], d[valid])
     # equal weights given explicitly: the same maps, bit for bit
     assert torch.equal(fill_across_exposures(d, valid, torch.ones_like(d)), equal)
+
+
+def _dense_guided_fill(x, valid, guide, sigma):
+    """guided_fill as its docstring defines it, every pixel pulled at every level: the push of pyr_down sums, then
+    at each finer level the 3 x 3 coarse neighbours (nearest upsampling, shifts of 2 fine pixels, the edge
+    repeated) weighted by the spatial Gaussian and exp(-|guide - coarse guide|^2 / 2 sigma^2) + 1e-6."""
+    c, k = x.shape[1], guide.shape[1]
+    valid = valid.expand_as(x)
+    v = valid.to(x.dtype)
+    v_any = v.amax(1, keepdim=True)
+    levels = [(torch.where(valid, x, torch.zeros_like(x)), v, guide * v_any, v_any, guide)]
+    while max(levels[-1][0].shape[-2:]) > 1:
+        both = pyr_down(torch.cat(levels[-1], dim=1))
+        levels.append((both[:, :c], both[:, c:2 * c], both[:, 2 * c:2 * c + k], both[:, 2 * c + k:2 * c + k + 1],
+                       both[:, 2 * c + k + 1:]))
+    estimate = est_guide = None
+    for n, d, gn, gd, g in reversed(levels):
+        has = d > 1e-8
+        own = n / torch.where(has, d, torch.ones_like(d))
+        own_guide = gn / torch.where(gd > 1e-8, gd, torch.ones_like(gd))
+        if estimate is not None:
+            h, w = n.shape[-2:]
+            up = torch.cat([estimate, est_guide], 1).repeat_interleave(2, -2).repeat_interleave(2, -1)[..., :h, :w]
+            total, weight = torch.zeros_like(own), torch.zeros_like(own[:, :1])
+            for dy in (-2, 0, 2):
+                for dx in (-2, 0, 2):
+                    rows = (torch.arange(h) + dy).clamp(0, h - 1)
+                    cols = (torch.arange(w) + dx).clamp(0, w - 1)
+                    q = up[..., rows, :][..., cols]
+                    wt = math.exp(-0.5 * (dy * dy + dx * dx) / 4.0) * (
+                        torch.exp(-(g - q[:, c:]).square().sum(1, keepdim=True) / (2 * sigma**2)) + 1e-6)
+                    total, weight = total + wt * q[:, :c], weight + wt
+            own = torch.where(has, own, total / weight)
+        else:
+            own = torch.where(has, own, torch.zeros_like(own))
+        estimate, est_guide = own, torch.where(gd > 1e-8, own_guide, g)
+    return torch.where(valid, x, estimate)
+
+
+@given(h=st.integers(1, 24), w=st.integers(1, 24), channels=st.integers(1, 2), guides=st.sampled_from([1, 3]),
+       share=st.floats(0.0, 1.0), seed=st.integers(0, 1000))
+@settings(max_examples=40, deadline=None)
+def test_guided_fill_pulls_only_where_needed_and_equals_the_dense_pull(h, w, channels, guides, share, seed):
+    g = torch.Generator().manual_seed(seed)
+    x = 10 * torch.rand(2, channels, h, w, generator=g, dtype=torch.float64)
+    x[torch.rand(x.shape, generator=g) < share] = NAN
+    guide = torch.rand(2, guides, h, w, generator=g, dtype=torch.float64)
+    want = _dense_guided_fill(x, x.isfinite(), guide, 0.1)
+    torch.testing.assert_close(guided_fill(x, x.isfinite(), guide, 0.1), want, rtol=1e-12, atol=1e-12)
+
+
+def test_gradcheck_guided_fill():
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(1, 1, 6, 7, generator=g, dtype=torch.float64)
+    valid = torch.rand(1, 1, 6, 7, generator=g) > 0.3
+    guide = torch.rand(1, 1, 6, 7, generator=g, dtype=torch.float64)
+
+    def fill(values, colours):
+        return guided_fill(values, valid, colours, 0.2)
+
+    assert torch.autograd.gradcheck(fill, (x.requires_grad_(), guide.requires_grad_()))
