@@ -66,11 +66,12 @@ def lower_median(values: Sequence[torch.Tensor]) -> torch.Tensor:
     """
     if isinstance(values, torch.Tensor) or len(values) == 0:
         raise TypeError("values must be a non-empty sequence of tensors")
-    shape, dtype = values[0].shape, values[0].dtype
     for v in values:
         if not isinstance(v, torch.Tensor) or not v.is_floating_point():
             raise TypeError(f"values must be floating-point tensors, got {type(v).__name__} "
                             f"{getattr(v, 'dtype', '')}".rstrip())
+    shape, dtype = values[0].shape, values[0].dtype
+    for v in values:
         if v.shape != shape or v.dtype != dtype:
             raise ValueError(f"values must share one shape and dtype: {tuple(shape)} {dtype} and "
                              f"{tuple(v.shape)} {v.dtype}")

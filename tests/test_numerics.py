@@ -83,5 +83,7 @@ def test_lower_median_refuses_bad_values():
         lower_median(torch.rand(3, 4))
     with pytest.raises(TypeError, match="floating-point"):
         lower_median([torch.tensor([1, 2])])
+    with pytest.raises(TypeError, match="floating-point"):
+        lower_median([[1.0, 2.0]])
     with pytest.raises(ValueError, match="one shape and dtype"):
         lower_median([torch.rand(2), torch.rand(3)])
