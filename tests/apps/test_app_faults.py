@@ -86,6 +86,31 @@ def test_a_rerun_into_a_folder_with_results_is_refused_and_keeps_them(scene, tmp
     assert "fusion=fixed" in (out / ".hydra" / "overrides.yaml").read_text()
 
 
+def test_overwrite_removes_the_earlier_runs_results_first(scene, tmp_path):
+    out = tmp_path / "o"
+    assert infer(scene, out).code == 0
+    (out / "stale_result.pfm").write_text("from an earlier run")
+    (out / "old_frame").mkdir()
+    (out / "old_frame" / "depth.pfm").write_text("x")
+    replaced = infer(scene, out, "fusion=fixed", "overwrite=true")
+    assert replaced.code == 0, replaced.err
+    assert not (out / "stale_result.pfm").exists() and not (out / "old_frame").exists()
+    assert (out / "fused_disparity.pfm").is_file() and "fusion=fixed" in (out / ".hydra" / "overrides.yaml").read_text()
+
+
+def test_a_multirun_into_a_sweep_folder_with_results_is_refused_and_keeps_them(scene, tmp_path):
+    sweep = tmp_path / "sweep"
+    args = ("-m", *FAST, f"data.root={scene}", "fusion=fixed,confident", f"hydra.sweep.dir={sweep}")
+    assert run_app("infer", *args).code == 0
+    record = (sweep / "0" / ".hydra" / "config.yaml").read_text()
+    before = (sweep / "0" / "fused_disparity.pfm").read_bytes()
+    again = run_app("infer", *args)
+    assert_user_error(again, f"{sweep / '0'} holds another run's results", "overwrite=true", "hydra.sweep.dir")
+    assert (sweep / "0" / "fused_disparity.pfm").read_bytes() == before
+    assert (sweep / "0" / ".hydra" / "config.yaml").read_text() == record  # the earlier record, as it was
+    assert run_app("infer", *args, "overwrite=true").code == 0
+
+
 def test_an_output_folder_that_cannot_be_made_is_one_line(scene, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
@@ -155,6 +180,26 @@ def test_sigint_during_evaluate_counts_the_scenes_on_disk_and_the_rerun_continue
     rows = read_csv(out / "scenes.csv")
     assert sorted({r["scene"] for r in rows}) == [f"S{k}" for k in range(6)]
     assert len(rows) == 6 * len([r for r in rows if r["scene"] == "S0"])  # every scene once
+
+
+def test_evaluate_continues_only_with_the_settings_that_wrote_its_rows(middlebury, tmp_path):
+    out = tmp_path / "e"
+    args = ("evaluate", *FAST, "data=middlebury2014", f"data.root={middlebury}", "evaluate.pictures=false",
+            "evaluate.reference=null", f"hydra.run.dir={out}")
+    assert run_app(*args, "fusion=fixed").code == 0
+    rows, record = (out / "scenes.csv").read_bytes(), (out / ".hydra" / "config.yaml").read_text()
+    other = run_app(*args, "fusion=confident")
+    line = assert_user_error(other, f"{out} holds the results of an evaluate with other settings", "fusion",
+                             "overwrite=true")
+    assert "evaluate.pictures" not in line
+    assert (out / "scenes.csv").read_bytes() == rows and (out / ".hydra" / "config.yaml").read_text() == record
+    same = run_app(*args, "fusion=fixed", "evaluate.pictures=true")  # pictures change no row: it continues
+    assert same.code == 0, same.err
+    assert "already scored there are kept" in same.out
+    fresh = run_app(*args, "fusion=confident", "overwrite=true")
+    assert fresh.code == 0, fresh.err
+    assert "continuing" not in fresh.out and "fusion=confident" in (out / "summary.md").read_text()
+    assert "fusion=confident" in (out / ".hydra" / "overrides.yaml").read_text()
 
 
 @pytest.mark.parametrize("entry", ["main(['interrupted'])", "run_app('interrupted', [])"])
