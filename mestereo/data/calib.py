@@ -47,8 +47,9 @@ def parse_calib(text: str, path: str | Path = "calib.txt") -> dict:
     """Parse the text of a ``calib.txt``; ``path`` only names the file in errors.
 
     Matrices become ``(3, 3)`` float64 tensors, ``width``/``height``/``ndisp``/``isint`` ints and
-    every other value a float. A ``focal=`` line may stand in for ``cam0`` (then ``cam0`` is built
-    with the principal point at 0).
+    every other value a float. A ``focal=`` line may stand in for ``cam0``; the principal point is then
+    unknown (no ``cam0`` is made up), and the geometry takes the image centre. ``width`` and ``height``
+    must be positive.
 
     Example:
         >>> c = parse_calib("cam0=[1000 0 320; 0 1000 240; 0 0 1]\\ndoffs=12.5\\nbaseline=160\\nwidth=640")
@@ -71,13 +72,13 @@ def parse_calib(text: str, path: str | Path = "calib.txt") -> dict:
                 calib[key] = int(round(float(value)))
             else:
                 calib[key] = float(value)
-        except ValueError:
+        except (ValueError, OverflowError):  # not a number, or an infinite one where an integer is due
             raise DataFileError(problem(path, f"line {number}: bad value for {key}: {value!r}")) from None
+        if key in ("width", "height") and calib[key] < 1:
+            raise DataFileError(problem(path, f"line {number}: {key} must be a positive number of pixels, "
+                                              f"got {value!r}"))
     if "cam0" in calib:
         calib.setdefault("focal", float(calib["cam0"][0, 0]))
-    elif "focal" in calib:
-        calib["cam0"] = torch.tensor([[calib["focal"], 0, 0], [0, calib["focal"], 0], [0, 0, 1]],
-                                     dtype=torch.float64)
     return calib
 
 

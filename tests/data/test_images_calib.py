@@ -86,11 +86,29 @@ def test_read_calib_missing_fields_and_bad_lines(tmp_path):
         read_calib(tmp_path / "absent.txt")
 
 
-def test_focal_line_may_replace_cam0(tmp_path):
+def test_focal_line_may_replace_cam0_and_leaves_the_principal_point_to_the_image_centre(tmp_path):
+    from mestereo.apps.infer import camera
+    from mestereo.geometry import disparity_to_points
+
     path = tmp_path / "calib.txt"
     path.write_text("focal=700\ndoffs=0\nbaseline=120\n")
     calib = read_calib(path)
-    assert calib["focal"] == 700.0 and calib["cam0"][1, 1] == 700.0
+    assert calib["focal"] == 700.0 and "cam0" not in calib  # no principal point is made up
+    # a point cloud of a constant disparity is centred on the optical axis: x and y from -half to +half the image
+    points, _ = disparity_to_points(torch.full((1, 1, 4, 6), 70.0), torch.zeros(1, 3, 4, 6), camera(calib))
+    x, y = points[..., 0], points[..., 1]
+    assert torch.allclose(x.amin() + x.amax(), torch.zeros(())) and torch.allclose(y.amin() + y.amax(), torch.zeros(()))
+
+
+@pytest.mark.parametrize(("line", "word"), [("width=0", "width must be a positive"),
+                                            ("height=-160", "height must be a positive"),
+                                            ("width=1e400", "bad value for width")])
+def test_a_size_that_is_not_a_positive_number_of_pixels_is_refused(tmp_path, line, word):
+    path = tmp_path / "calib.txt"
+    path.write_text(f"focal=700\ndoffs=0\nbaseline=120\n{line}\n")
+    with pytest.raises(DataFileError, match=word) as caught:
+        read_calib(path)
+    assert "calib.txt" in str(caught.value) and "line 4" in str(caught.value)
 
 
 def test_scale_calib_matches_middlebury_quarter_files():
