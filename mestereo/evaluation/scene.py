@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -81,6 +82,9 @@ def exposure_times(item: Mapping[str, object], n: int) -> torch.Tensor | None:
         raise UserError(f"scene {name}: {times.numel()} exposure times for {n} exposures")
     if not bool((times > 0).all()) or not bool(times.isfinite().all()):
         raise UserError(f"scene {name}: exposure times must be positive, got {times.tolist()}")
+    if n > 1 and bool((times == times[0]).all()):
+        raise UserError(f"scene {name}: all {n} exposure times are {times[0].item():g} s: a radiance map needs "
+                        "exposures of different times (check exposures.txt or the images' EXIF)")
     return times
 
 
@@ -99,11 +103,34 @@ def with_radiance(result: SceneResult, hdr: Mapping) -> SceneResult:
     """
     if result.times is None or result.left.shape[0] < 2:
         return result
+    warn_if_times_contradict_brightness(result.left, result.times, result.name)
     with user_input("hdr"):
         radiance, _ = radiance_map(result.left, result.times, method=str(hdr["merge"]["method"]),
                                    samples=int(hdr["calibrate"]["samples"]),
                                    smoothness=float(hdr["calibrate"]["smoothness"]))
     return replace(result, radiance=radiance)
+
+
+def warn_if_times_contradict_brightness(images: torch.Tensor, times: torch.Tensor, name: str) -> bool:
+    """Warn (and return ``True``) when a longer exposure time comes with a darker image: ``images``
+    ``(N, 3, H, W)`` in [0, 1], ``times`` ``(N,)``. Times given in the wrong order (an ``exposures.txt`` that
+    lists them reversed) would otherwise merge into a wrong, colour-inverted radiance map without a word.
+
+    Example:
+        >>> images = torch.stack([torch.full((3, 2, 2), v) for v in (0.2, 0.5, 0.8)])
+        >>> warn_if_times_contradict_brightness(images, torch.tensor([1.0, 2.0, 4.0]), "a")
+        False
+    """
+    brightness = images.mean(dim=(1, 2, 3)).double()
+    order = torch.argsort(times.double())
+    darker = brightness[order][1:] < brightness[order][:-1] - 1e-3  # a longer time, a darker image
+    if not bool(darker.any()):
+        return False
+    logging.getLogger(__name__).warning(
+        "scene %s: the exposure times %s do not follow the images' brightness %s (a longer time gives a darker "
+        "image): the radiance map will be wrong; check exposures.txt or the EXIF", name,
+        [round(float(t), 6) for t in times], [round(float(b), 3) for b in brightness])
+    return True
 
 
 def calibration(item: Mapping[str, object]) -> dict[str, float] | None:

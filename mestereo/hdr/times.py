@@ -17,6 +17,9 @@ from PIL import Image
 EXIF_IFD = 0x8769
 EXPOSURE_TIME, F_NUMBER, ISO_SPEED = 0x829A, 0x829D, 0x8827
 TIMES_FILE = "exposures.txt"
+#: The exposure times an ``exposures.txt`` may give, in seconds: beyond them a value is a typing mistake (a radiance
+#: of 1e300 overflows), not a capture.
+MIN_TIME, MAX_TIME = 1e-7, 1e5
 
 
 def exif_exposure(path: str | Path) -> dict | None:
@@ -74,10 +77,12 @@ def read_times_file(path: str | Path, names: Sequence[str] | None = None) -> lis
             continue
         try:
             value = float(Fraction(line[-1]))
-        except (ValueError, ZeroDivisionError):
+        except (ValueError, ZeroDivisionError, OverflowError):
             raise ValueError(f"{path}:{number}: not an exposure time: {raw.strip()!r}") from None
         if not value > 0:
             raise ValueError(f"{path}:{number}: exposure time must be > 0, got {value}")
+        if not MIN_TIME <= value <= MAX_TIME:
+            raise ValueError(f"{path}:{number}: exposure time {value:g} s is outside {MIN_TIME:g}-{MAX_TIME:g} s")
         entries.append((line[0] if len(line) > 1 else None, value))
     if names is not None and entries and all(name is not None for name, _ in entries):
         by_name = dict(entries)

@@ -197,6 +197,21 @@ def test_exposure_times_of_an_item():
         exposure_times({"name": "x", "times": [1.0]}, 2)
     with pytest.raises(UserError, match="exposure times must be positive"):
         exposure_times({"name": "x", "times": [1.0, 0.0]}, 2)
+    with pytest.raises(UserError, match="scene x: all 3 exposure times are 0.004 s"):
+        exposure_times({"name": "x", "times": [0.004] * 3}, 3)
+    assert exposure_times({"times": [0.004]}, 1).tolist() == [0.004]  # one exposure: nothing to compare
+
+
+def test_times_that_contradict_the_brightness_are_warned_of(caplog):
+    from mestereo.evaluation.scene import warn_if_times_contradict_brightness
+
+    images = torch.stack([torch.full((3, 4, 4), v) for v in (0.1, 0.4, 0.9)])
+    assert not warn_if_times_contradict_brightness(images, torch.tensor([0.01, 0.1, 1.0]), "a")
+    # in any order, as long as the longer time has the brighter image
+    assert not warn_if_times_contradict_brightness(images[[2, 0, 1]], torch.tensor([1.0, 0.01, 0.1]), "a")
+    assert not caplog.records
+    assert warn_if_times_contradict_brightness(images, torch.tensor([1.0, 0.1, 0.01]), "reversed")
+    assert "scene reversed: the exposure times [1.0, 0.1, 0.01] do not follow" in caplog.text
 
 
 def bracket():

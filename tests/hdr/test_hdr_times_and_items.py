@@ -47,6 +47,14 @@ def test_exposures_txt_beside_the_views(tmp_path):
         read_times_file(tmp_path / "exposures.txt")
 
 
+@pytest.mark.parametrize(("value", "word"), [("1e400", "not an exposure time"), ("1e-300", "outside"),
+                                            ("1e9", "outside")])
+def test_an_exposure_time_out_of_range_is_refused_with_its_line(tmp_path, value, word):
+    (tmp_path / "exposures.txt").write_text(f"0.png 1/30\n1.png {value}\n")
+    with pytest.raises(ValueError, match=f"exposures.txt:2: .*{word}"):
+        read_times_file(tmp_path / "exposures.txt")
+
+
 def test_item_times():
     torch.testing.assert_close(item_times({"evs": [-1.0, 1.0]}), torch.tensor([0.5, 2.0], dtype=torch.float64))
     torch.testing.assert_close(item_times({"times": [0.1, 0.2], "evs": [0.0, 1.0]}),
