@@ -79,7 +79,7 @@ def run(cfg: DictConfig) -> list[dict[str, object]]:
 
 @hydra.main(config_path=str(config_dir()), config_name="demo", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    with reporting_user_errors():
+    with reporting_user_errors(cfg):
         run(cfg)
 
 

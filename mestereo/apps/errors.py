@@ -15,8 +15,10 @@ from contextlib import contextmanager
 
 import torch
 from hydra.errors import CompactHydraException, InstantiationException, OverrideParseException
+from omegaconf import DictConfig
 from omegaconf.errors import MissingMandatoryValue
 
+from mestereo.apps.options import check_options
 from mestereo.errors import UserError, describe, one_line
 
 USER_ERROR_STATUS = 2  # exit status of a user error (as argparse uses for a usage error)
@@ -102,13 +104,16 @@ def report(prog: str, message: str) -> int:
 
 
 @contextmanager
-def reporting_user_errors() -> Iterator[None]:
+def reporting_user_errors(cfg: DictConfig | None = None) -> Iterator[None]:
     """Run an app's body: a user or configuration error becomes one line on stderr and exit status 2.
 
     It exits (``SystemExit``) instead of letting the error reach Hydra, which would print it with
     a traceback. The program name is ``sys.argv[0]`` (``mestereo <app>`` when run by the command line).
+    With the app's ``cfg`` its typed settings are checked first (:func:`~mestereo.apps.options.check_options`).
     """
     try:
+        if cfg is not None:
+            check_options(cfg)
         yield
     except Exception as error:
         message = error_message(error)

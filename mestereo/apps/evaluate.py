@@ -275,7 +275,7 @@ def run(cfg: DictConfig) -> Path:
 
 @hydra.main(config_path=str(config_dir()), config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    with reporting_user_errors():
+    with reporting_user_errors(cfg):
         run(cfg)
 
 

@@ -361,5 +361,5 @@ def run(cfg: DictConfig) -> torch.nn.Module:
 
 @hydra.main(config_path=str(config_dir()), config_name="fit_fusion", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    with reporting_user_errors():
+    with reporting_user_errors(cfg):
         run(cfg)

@@ -162,7 +162,7 @@ def sequence_rate(seconds: list[float]) -> str:
 
 @hydra.main(config_path=str(config_dir()), config_name="infer", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    with reporting_user_errors():
+    with reporting_user_errors(cfg):
         run(cfg)
 
 

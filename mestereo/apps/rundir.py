@@ -86,7 +86,7 @@ def refusal(folder: str | Path, cfg: DictConfig, app: str | None, record: dict[s
     """Why a run of ``app`` with ``cfg`` may not write into ``folder``, or ``None`` when it may. ``record``: the
     Hydra record the folder held before this run (read from it when not given); ``key``: what names the folder."""
     found = results_in(folder)
-    if not found or cfg.get("overwrite", False) or _resuming(folder, cfg):
+    if not found or _overwrite(cfg) or _resuming(folder, cfg):
         return None
     if app in CONTINUING:
         record = read_record(folder) if record is None else record
@@ -98,6 +98,11 @@ def refusal(folder: str | Path, cfg: DictConfig, app: str | None, record: dict[s
                 f"settings to continue, give overwrite=true to start afresh, or another {key}")
     shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
     return f"{folder} holds another run's results ({shown}): give overwrite=true to replace them, or another {key}"
+
+
+def _overwrite(cfg: DictConfig) -> bool:
+    """``overwrite=true`` exactly: any other value (``overwrite=maybe``) removes nothing, and the app refuses it."""
+    return cfg.get("overwrite", False) is True
 
 
 def _resuming(folder: str | Path, cfg: DictConfig) -> bool:
@@ -158,7 +163,7 @@ def clear_results(folder: str | Path, cfg: DictConfig) -> list[str]:
     ``.hydra/`` record; its record and logs stay, a folder resumed by ``train.resume`` is left whole); returns the
     names removed."""
     folder = Path(folder)
-    if not cfg.get("overwrite", False) or not (folder / ".hydra").is_dir() or _resuming(folder, cfg):
+    if not _overwrite(cfg) or not (folder / ".hydra").is_dir() or _resuming(folder, cfg):
         return []
     removed = results_in(folder)
     for name in removed:

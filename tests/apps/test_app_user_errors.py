@@ -108,3 +108,24 @@ def test_the_console_script_exits_nonzero_with_one_line(tmp_path):
     assert done.returncode == 2
     expected = f"mestereo infer: error: data=folder: {tmp_path / 'nowhere'}: missing folder"
     assert done.stderr.strip().splitlines() == [expected]
+
+
+@pytest.mark.parametrize(("app", "override", "words"), [
+    ("evaluate", "seed=abc", ("seed='abc'", "an integer")),
+    ("evaluate", "evaluate.limit=abc", ("evaluate.limit='abc'", ">= 1, or null")),
+    ("evaluate", "evaluate.pictures=maybe", ("evaluate.pictures='maybe'", "true or false")),
+    ("infer", "infer.ply_hdr_colors=maybe", ("infer.ply_hdr_colors='maybe'", "true or false")),
+    ("infer", "infer.max_megapixels=0", ("infer.max_megapixels=0", "a number > 0, or null")),
+])
+def test_a_setting_of_the_wrong_kind_is_one_line(scene, tmp_path, app, override, words):
+    one_line(run_app(app, f"data.root={scene}", "data=folder", override, f"hydra.run.dir={tmp_path / 'out'}"),
+             *words)
+
+
+def test_overwrite_that_is_not_true_or_false_removes_nothing(scene, tmp_path):
+    out = tmp_path / "out"
+    assert run_app("infer", f"data.root={scene}", "backend=sgbm", f"hydra.run.dir={out}").code == 0
+    before = sorted(p.name for p in out.iterdir())
+    one_line(run_app("infer", f"data.root={scene}", "backend=sgbm", "overwrite=maybe", f"hydra.run.dir={out}"),
+             "overwrite='maybe'", "true or false")
+    assert sorted(p.name for p in out.iterdir()) == before and (out / "fused_disparity.pfm").is_file()
