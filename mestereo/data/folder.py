@@ -10,8 +10,10 @@ Folder layout (one scene)::
 Files are paired in name order, and name order is the exposure order: name them so that sorting
 puts the darkest exposure first (zero-pad numbers: ``02`` sorts before ``10``, ``2`` does not).
 
-Several scenes: ``root/<scene>/left``, ``root/<scene>/right`` (and ``root/<scene>/calib.txt``),
-one item per scene in name order. Or give the files explicitly:
+Several scenes: ``root/<scene>/left``, ``root/<scene>/right`` (and ``root/<scene>/calib.txt``, else a
+``root/calib.txt`` shared by all, as a sequence of one rig has), one item per scene in name order; a scene
+folder with only one of the two views is an error, not skipped. Hidden files (``.*``) are not images. Or
+give the files explicitly:
 ``StereoFolder(left=[...], right=[...], calib="calib.txt")``.
 
 ``calib.txt`` follows the Middlebury 2014 format (``cam0=[f 0 cx; 0 f cy; 0 0 1]``, ``doffs=``,
@@ -38,7 +40,9 @@ from mestereo.hdr.times import capture_times
 
 
 def _images_in(folder: Path) -> list[Path]:
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS)
+    # hidden files are not exposures (macOS writes ._<name> beside every file on some volumes)
+    files = sorted(p for p in folder.iterdir()
+                   if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS and not p.name.startswith("."))
     if not files:
         raise DataFileError(problem(folder, f"empty folder (no {'/'.join(IMAGE_EXTENSIONS)} images)"))
     return files
@@ -96,7 +100,7 @@ class StereoFolder(Dataset):
         if left is not None or right is not None:
             self.scenes = [self._explicit(left, right, calib)]
         elif root is not None:
-            self.scenes = self._scan(Path(root), calib)
+            self.scenes = self._scan(Path(root).expanduser(), calib)
         else:
             raise ValueError("StereoFolder needs a root folder or explicit left and right image lists")
 
@@ -112,7 +116,7 @@ class StereoFolder(Dataset):
                                  f"(write {name}=[{files}] for one exposure)")
         if left is None or right is None or len(left) == 0 or len(right) == 0:
             raise ValueError("StereoFolder needs both left and right image lists, each non-empty")
-        left, right = [Path(p) for p in left], [Path(p) for p in right]
+        left, right = [Path(p).expanduser() for p in left], [Path(p).expanduser() for p in right]
         self._pair_lists(left, right, left[0].parent)
         for path in left + right:
             if not path.is_file():
@@ -127,8 +131,9 @@ class StereoFolder(Dataset):
             raise MissingDataError(problem(root, "missing folder"))
         if (root / "left").is_dir() or (root / "right").is_dir():
             folders = [root]
-        else:
-            folders = sorted(p for p in root.iterdir() if p.is_dir() and (p / "left").is_dir())
+        else:  # a folder of scenes (or frames); one with only one of the two views is an error below
+            views = ("left", "right")
+            folders = sorted(p for p in root.iterdir() if p.is_dir() and any((p / v).is_dir() for v in views))
             if not folders:
                 raise DataFileError(problem(root, "empty folder: expected left/ and right/ image folders "
                                                   "(or one such pair per scene folder)"))
@@ -140,13 +145,11 @@ class StereoFolder(Dataset):
                 raise MissingDataError(problem(folder / "left", "missing folder of left images"))
             left, right = _images_in(folder / "left"), _images_in(folder / "right")
             self._pair_lists(left, right, folder)
-            if calib is None and (folder / "calib.txt").is_file():
-                scene_calib = _calibration(folder / "calib.txt")
-            else:
-                scene_calib = _calibration(calib)
-            scenes.append({"left": left, "right": right, "calib": scene_calib, "name": folder.name,
-                           "calib_file": folder / "calib.txt" if calib is None else
-                           (calib if isinstance(calib, str | Path) else "calib")})
+            calib_file: str | Path | Mapping | None = calib
+            if calib is None:  # the scene's own calib.txt, else one beside the scenes (a sequence of one rig)
+                calib_file = next((f for f in (folder / "calib.txt", root / "calib.txt") if f.is_file()), None)
+            scenes.append({"left": left, "right": right, "calib": _calibration(calib_file), "name": folder.name,
+                           "calib_file": calib_file if isinstance(calib_file, str | Path) else "calib"})
         return scenes
 
     def __len__(self) -> int:

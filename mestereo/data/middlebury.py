@@ -23,7 +23,7 @@ from mestereo.data.stack import BRACKET, ExposureSettings, exposure_settings
 
 def scene_folders(root: str | Path, marker: str, description: str) -> list[Path]:
     """``root`` itself if it holds ``marker``, else its sub-folders that do, sorted by name."""
-    root = Path(root)
+    root = Path(root).expanduser()
     if not root.is_dir():
         raise MissingDataError(problem(root, "missing data folder"))
     if (root / marker).is_file():

@@ -115,7 +115,7 @@ class OakDPairs(Dataset):
         *,
         transform: Callable[[dict], dict] | None = None,
     ) -> None:
-        self.root = Path(root)
+        self.root = Path(root).expanduser()
         self.transform = transform
         if not self.root.is_dir():
             raise MissingDataError(problem(self.root, "missing folder"))

@@ -68,7 +68,7 @@ class SceneFlow(Dataset):
         if split not in ("train", "test"):
             raise ValueError(f"split must be 'train' or 'test', got {split!r}")
         self.settings = exposure_settings(exposure, BRACKET)
-        self.root = Path(root)
+        self.root = Path(root).expanduser()
         self.seed = int(seed)
         self.transform = transform
         frames = self.root / f"frames_{pass_}pass" / split.upper()

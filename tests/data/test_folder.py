@@ -75,6 +75,37 @@ def test_folder_of_scenes_and_explicit_lists(tmp_path):
     assert torch.equal(item["stereo"][1], dataset[0]["stereo"][2])
 
 
+def test_a_sequence_shares_the_calibration_beside_its_frames_and_ignores_hidden_files(tmp_path):
+    root = tmp_path / "sequence"
+    for frame in ("f01", "f02"):
+        write_capture(root / frame, calib=False)
+    (root / "calib.txt").write_text("focal=300\ndoffs=0\nbaseline=100\n")
+    write_capture(root / "f03")  # its own calib.txt wins
+    (root / "f01" / "left" / "._0_ev-2.png").write_bytes(b"\x00\x05\x16\x07")  # macOS metadata, not an image
+    (root / "notes").mkdir()  # a folder without views is not a frame
+    dataset = StereoFolder(root)
+    assert [dataset[i]["name"] for i in range(3)] == ["f01", "f02", "f03"]
+    assert [dataset[i]["calib"]["focal"] for i in range(3)] == [300.0, 300.0, 500.0]
+    assert dataset[0]["stereo"].shape[0] == 3
+
+
+def test_a_frame_with_one_view_only_is_an_error_not_skipped(tmp_path):
+    root = tmp_path / "sequence"
+    write_capture(root / "f01", calib=False)
+    write_capture(root / "f02", calib=False)
+    for path in sorted((root / "f02" / "left").iterdir()):
+        path.unlink()
+    (root / "f02" / "left").rmdir()
+    with pytest.raises(MissingDataError, match=re.escape(str(root / "f02" / "left"))):
+        StereoFolder(root)
+
+
+def test_a_root_under_the_home_folder_may_be_written_with_a_tilde(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    write_capture(tmp_path / "garden")
+    assert StereoFolder("~/garden")[0]["name"] == "garden"
+
+
 @pytest.mark.parametrize("case", ["size", "empty", "unreadable", "calib", "count", "missing_right", "no_scene"])
 def test_bad_input_is_one_clear_line(tmp_path, case):
     folder = tmp_path / "capture"
