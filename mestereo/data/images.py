@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import logging
 import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
+from PIL import Image
 from skimage import io
 
 from mestereo.data.errors import DataFileError, MissingDataError, problem
@@ -36,15 +38,29 @@ def _to_unit_float(array: np.ndarray, path: Path) -> np.ndarray:
     if array.dtype == bool:
         return array.astype(np.float32)
     if np.issubdtype(array.dtype, np.floating):
+        outside = float(np.mean((array < 0) | (array > 1)))
+        if outside > 0:  # linear or HDR data: what lies beyond [0, 1] is lost, and the user should know
+            logging.getLogger(__name__).warning("%s: %.1f %% of the float values lie outside [0, 1] and are clipped "
+                                                "(the images must be display-referred, in [0, 1])", path, 100 * outside)
         return np.clip(array.astype(np.float32), 0.0, 1.0)
     raise DataFileError(problem(path, f"unsupported image dtype {array.dtype}"))
+
+
+def _cmyk_as_rgb(path: Path) -> np.ndarray | None:
+    """The file as RGB when it is a CMYK image (a print JPEG or TIFF), whose four channels are not RGBA."""
+    try:
+        with Image.open(path) as image:
+            return np.asarray(image.convert("RGB")) if image.mode == "CMYK" else None
+    except Exception:  # not a file Pillow reads: it was decoded otherwise, and has no CMYK mode to undo
+        return None
 
 
 def read_image(path: str | Path) -> torch.Tensor:
     """An RGB image file as a float32 tensor ``(3, H, W)`` in [0, 1].
 
     8-bit and 16-bit files are scaled by 255 and 65535; grey images are repeated over the three
-    channels and an alpha channel is dropped.
+    channels, an alpha channel is dropped and a CMYK file is converted to RGB (by Pillow). Float files
+    are clipped to [0, 1], with a warning when any value lies outside.
 
     Raises:
         MissingDataError: the file does not exist.
@@ -60,6 +76,9 @@ def read_image(path: str | Path) -> torch.Tensor:
     """
     path = Path(path)
     array = _imread(path)
+    if array.ndim == 3 and array.shape[2] == 4:
+        cmyk = _cmyk_as_rgb(path)
+        array = array if cmyk is None else cmyk
     if array.ndim == 3 and array.shape[2] in (1, 2):  # grey (+ alpha)
         array = array[..., 0]
     if array.ndim == 2:

@@ -45,6 +45,21 @@ def test_read_image_16bit_grey_and_alpha(tmp_path):
     assert image.shape == (3, 2, 2) and image[0].eq(1).all() and image[1:].eq(0).all()
 
 
+def test_read_image_converts_cmyk_and_warns_of_clipped_floats(tmp_path, caplog):
+    from PIL import Image
+
+    rgb = np.zeros((4, 6, 3), np.uint8)
+    rgb[..., 0] = 200  # red
+    Image.fromarray(rgb).convert("CMYK").save(tmp_path / "print.tif")  # lossless: the conversion is exact
+    image = read_image(tmp_path / "print.tif")
+    np.testing.assert_allclose(image[:, 0, 0].numpy(), [200 / 255, 0, 0], atol=1 / 255)
+    values = np.full((4, 6, 3), 0.5, np.float32)
+    values[0, 0] = 2.0  # one pixel of linear light above white
+    Image.fromarray(values[..., 0], mode="F").save(tmp_path / "float.tif")
+    assert read_image(tmp_path / "float.tif").max() == 1.0
+    assert "float.tif: 4.2 % of the float values lie outside [0, 1] and are clipped" in caplog.text
+
+
 def test_read_image_errors_name_the_file(tmp_path):
     with pytest.raises(MissingDataError, match="missing image file"):
         read_image(tmp_path / "none.png")
