@@ -127,6 +127,8 @@ class StereoFolder(Dataset):
                 "calib_file": calib if isinstance(calib, str | Path) else "calib"}
 
     def _scan(self, root: Path, calib) -> list[dict]:
+        if root.is_file():
+            raise DataFileError(problem(root, "a file, not a folder: give the folder that holds left/ and right/"))
         if not root.is_dir():
             raise MissingDataError(problem(root, "missing folder"))
         if (root / "left").is_dir() or (root / "right").is_dir():
@@ -135,6 +137,9 @@ class StereoFolder(Dataset):
             views = ("left", "right")
             folders = sorted(p for p in root.iterdir() if p.is_dir() and any((p / v).is_dir() for v in views))
             if not folders:
+                if any(p.suffix.lower() in IMAGE_EXTENSIONS for p in root.iterdir()):
+                    raise DataFileError(problem(root, "holds images but no left/ and right/ folders: give the "
+                                                      "folder that holds both"))
                 raise DataFileError(problem(root, "empty folder: expected left/ and right/ image folders "
                                                   "(or one such pair per scene folder)"))
         scenes = []

@@ -7,6 +7,7 @@ across the bracket: ``t_j (ISO_j / ISO_0) (F_0 / F_j)^2`` (seconds when only the
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -70,8 +71,12 @@ def read_times_file(path: str | Path, names: Sequence[str] | None = None) -> lis
         [0.5, 0.25]
     """
     path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file (one exposure time per line)") from None
     entries = []
-    for number, raw in enumerate(path.read_text().splitlines(), 1):
+    for number, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].split()
         if not line:
             continue
@@ -108,6 +113,11 @@ def capture_times(paths: Sequence[str | Path]) -> torch.Tensor | None:
     for folder in (paths[0].parent, paths[0].parent.parent):
         if (folder / TIMES_FILE).is_file():
             return torch.tensor(read_times_file(folder / TIMES_FILE, [p.name for p in paths]), dtype=torch.float64)
+    if any(e is not None for e in exifs):  # a bracket partly tagged: say why no time is taken from it
+        untagged = [p.name for p, e in zip(paths, exifs, strict=True) if e is None]
+        logging.getLogger(__name__).warning(
+            "%s: %d of %d images have no EXIF exposure time (%s), and there is no %s: no exposure times, so no "
+            "radiance map", paths[0].parent, len(untagged), len(paths), ", ".join(untagged), TIMES_FILE)
     return None
 
 

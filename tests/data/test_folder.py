@@ -100,6 +100,15 @@ def test_a_frame_with_one_view_only_is_an_error_not_skipped(tmp_path):
         StereoFolder(root)
 
 
+def test_a_root_that_is_a_file_or_one_view_says_so(tmp_path):
+    write_capture(tmp_path / "garden")
+    image = next((tmp_path / "garden" / "left").iterdir())
+    with pytest.raises(DataFileError, match="a file, not a folder"):
+        StereoFolder(image)
+    with pytest.raises(DataFileError, match="holds images but no left/ and right/ folders"):
+        StereoFolder(tmp_path / "garden" / "left")
+
+
 def test_a_root_under_the_home_folder_may_be_written_with_a_tilde(tmp_path, monkeypatch):
     monkeypatch.setenv("HOME", str(tmp_path))
     write_capture(tmp_path / "garden")

@@ -29,6 +29,16 @@ def test_exif_times_with_aperture_and_iso(tmp_path):
     torch.testing.assert_close(times, torch.tensor([1 / 250, 1 / 60, 8 / 60], dtype=torch.float64))
 
 
+def test_a_bracket_tagged_in_part_gives_no_times_and_says_why(tmp_path, caplog):
+    from PIL import Image
+
+    a = _jpeg(tmp_path / "a.jpg", 1 / 250, 8.0, 100)
+    b = _jpeg(tmp_path / "b.jpg", 1 / 60, 8.0, 100)
+    Image.new("RGB", (4, 4)).save(tmp_path / "c.jpg")  # no EXIF
+    assert capture_times([a, b, tmp_path / "c.jpg"]) is None
+    assert "1 of 3 images have no EXIF exposure time (c.jpg), and there is no exposures.txt" in caplog.text
+
+
 def test_exposures_txt_beside_the_views(tmp_path):
     left = tmp_path / "left"
     left.mkdir()
@@ -52,6 +62,12 @@ def test_exposures_txt_beside_the_views(tmp_path):
 def test_an_exposure_time_out_of_range_is_refused_with_its_line(tmp_path, value, word):
     (tmp_path / "exposures.txt").write_text(f"0.png 1/30\n1.png {value}\n")
     with pytest.raises(ValueError, match=f"exposures.txt:2: .*{word}"):
+        read_times_file(tmp_path / "exposures.txt")
+
+
+def test_an_exposures_txt_that_is_not_text_names_the_file(tmp_path):
+    (tmp_path / "exposures.txt").write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(ValueError, match="exposures.txt: not a text file"):
         read_times_file(tmp_path / "exposures.txt")
 
 
