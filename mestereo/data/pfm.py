@@ -76,9 +76,11 @@ def read_pfm(path: str | Path) -> np.ndarray:
         raise DataFileError(problem(path, f"bad PFM header: width height scale = {shown!r}")) from None
     if width < 1 or height < 1 or scale == 0 or not np.isfinite(scale):
         raise DataFileError(problem(path, f"bad PFM header: width={width} height={height} scale={scale}"))
-    payload = memoryview(data)[pos + 1 :]  # exactly one white-space byte ends the header
-
     expected = width * height * channels * 4
+    # exactly one white-space byte ends the header; a writer with Windows line ends puts two
+    end = 2 if data[pos : pos + 2] == b"\r\n" and len(data) - pos - 2 == expected else 1
+    payload = memoryview(data)[pos + end :]
+
     if len(payload) < expected:
         raise DataFileError(
             problem(path, f"truncated PFM: {len(payload)} bytes of data, {expected} expected for "
@@ -95,15 +97,26 @@ def read_pfm(path: str | Path) -> np.ndarray:
     return np.ascontiguousarray(array[::-1], dtype=np.float32)
 
 
+def _disparity_like(values: np.ndarray) -> float:
+    """The share of ``values`` that can be disparities in pixels: 0, inf (unknown) or 1e-3 to 1e5. Floats read in
+    the wrong byte order are half negative and of any magnitude: a few percent pass."""
+    v = values.astype(np.float64)
+    return float(((v == 0) | np.isposinf(v) | ((v >= 1e-3) & (v <= 1e5))).mean())
+
+
 def read_disparity_pfm(path: str | Path, size: tuple[int, int] | None = None):
     """A grey PFM disparity map as a float32 tensor ``(1, H, W)``, non-finite values (``inf``) as NaN.
 
-    ``size`` = ``(H, W)`` of the images it belongs to; a map of another shape is an error naming the file.
+    ``size`` = ``(H, W)`` of the images it belongs to; a map of another shape is an error naming the file, and
+    so is one whose values are disparities only when read in the other byte order (a wrong scale sign).
     """
     disparity = read_pfm(path)
     if disparity.ndim != 2 or (size is not None and disparity.shape != tuple(size)):
         expected = "a grey (H, W) map" if size is None else f"a grey {tuple(size)} map like the images"
         raise DataFileError(problem(path, f"disparity of shape {disparity.shape}, expected {expected}"))
+    if _disparity_like(disparity) < 0.5 and _disparity_like(disparity.byteswap()) > 0.9:
+        raise DataFileError(problem(path, "its values read as disparities only in the other byte order: the sign "
+                                          "of the header's scale is wrong (negative = little-endian)"))
     disparity = np.where(np.isfinite(disparity), disparity, np.nan).astype(np.float32)
     return torch.from_numpy(disparity)[None]
 

@@ -115,3 +115,20 @@ def test_disparity_pfm_turns_inf_into_nan_and_checks_size(tmp_path):
     assert disparity.shape == (1, 2, 2) and disparity[0, 0, 0].isnan() and disparity[0, 0, 1] == 2.5
     with pytest.raises(DataFileError, match="disp0.pfm: disparity of shape"):
         read_disparity_pfm(path, (3, 2))
+
+
+def test_windows_line_ends_after_the_header(tmp_path):
+    data = b"Pf\r\n2 1\r\n-1.0\r\n" + struct.pack("<2f", 7.0, 8.0)
+    (tmp_path / "crlf.pfm").write_bytes(data)
+    np.testing.assert_array_equal(read_pfm(tmp_path / "crlf.pfm"), [[7.0, 8.0]])
+
+
+def test_a_disparity_map_with_the_wrong_byte_order_sign_is_refused(tmp_path):
+    disparity = np.random.default_rng(0).uniform(5, 80, (12, 16)).astype(np.float32)
+    disparity[0, :3] = np.inf  # unknown
+    data = hand_pfm(disparity, little=True, scale_text=b"1.0")  # little-endian floats under a big-endian scale
+    (tmp_path / "disp0.pfm").write_bytes(data)
+    with pytest.raises(DataFileError, match="disp0.pfm: its values read as disparities only in the other byte order"):
+        read_disparity_pfm(tmp_path / "disp0.pfm")
+    write_pfm(tmp_path / "right.pfm", disparity, little_endian=False)  # the same values, told right
+    np.testing.assert_array_equal(read_disparity_pfm(tmp_path / "right.pfm")[0].numpy()[:, 3:], disparity[:, 3:])
