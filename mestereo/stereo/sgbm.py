@@ -149,6 +149,17 @@ class SGBMStereo(nn.Module):
         holes_neighbours: int = 3,
     ) -> None:
         super().__init__()
+        integers = {"num_disparities": num_disparities, "min_disparity": min_disparity, "block_size": block_size,
+                    "p1": p1, "p2": p2, "uniqueness_ratio": uniqueness_ratio,
+                    "speckle_window_size": speckle_window_size, "speckle_range": speckle_range,
+                    "disp12_max_diff": disp12_max_diff, "pre_filter_cap": pre_filter_cap}
+        for name, value in integers.items():  # OpenCV takes integers; None where a default is computed
+            if (value is not None or name not in ("num_disparities", "p1", "p2")) and (
+                    isinstance(value, bool) or not isinstance(value, int)):
+                raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+        for name, value in {"wls_lambda": wls_lambda, "wls_sigma": wls_sigma}.items():
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
         if num_disparities is not None and (num_disparities < 16 or num_disparities % 16):
             raise ValueError(
                 f"num_disparities must be a positive multiple of 16 or None, got {num_disparities!r}"

@@ -1,3 +1,4 @@
+import re
 import sys
 
 import numpy as np
@@ -234,4 +235,15 @@ def test_occlusion_fill_of_the_right_view_and_config():
 ])
 def test_occlusion_fill_options_are_checked(kwargs, error, match):
     with pytest.raises(error, match=match):
+        SGBMStereo(**kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"block_size": "abc"}, "block_size must be an integer, got str 'abc'"),
+    ({"num_disparities": 96.0}, "num_disparities must be an integer, got float 96.0"),
+    ({"p1": True}, "p1 must be an integer, got bool True"),
+    ({"wls_sigma": "x"}, "wls_sigma must be a number, got str 'x'"),
+])
+def test_settings_of_the_wrong_type_are_named(kwargs, match):
+    with pytest.raises(TypeError, match=re.escape(match)):
         SGBMStereo(**kwargs)
