@@ -2,9 +2,9 @@
 # exposures, with the confidence measures as its inputs, says where each exposure is right. Its weights
 # (mestereo/weights/learned_fusion_sgbm.safetensors) were fitted with SGBM on procedural scenes by
 #   mestereo fit_fusion fusion=learned learned.crop=[96,128] learned.objectives=[mixture] learned.methods=[mean]
-#     learned.steps=12000 learned.scenes=768
+#     learned.steps=24000 learned.scenes=1536
 # and chosen on 96 held-out procedural scenes (bad-2, holes count as bad: confident 0.1589, the 300-step fit
-# shipped before 0.1406, this 0.1343; docs/fusion.md);
+# 0.1406, the 12000-step fit shipped before 0.1343, this 0.1320; docs/fusion.md);
 # the JSON beside them holds the command, data and every score.
 # backend=sgbm_wls and backend=du2cnn have their own weights: fusion=learned_sgbm_wls, fusion=learned_du2cnn.
 _target_: mestereo.fusion.learned.LearnedFusion
