@@ -31,12 +31,14 @@ class Scratch:
         self._tensor: torch.Tensor | None = None
 
     def get(self, shape: tuple[int, ...], dtype: torch.dtype, device: torch.device | str) -> torch.Tensor | None:
-        """The kept tensor of this shape, dtype and device (a new one when they change); ``None`` under autograd
-        or while compiling."""
+        """The kept tensor of this shape, dtype and device (a new one when they, or inference mode, change); ``None``
+        under autograd or while compiling."""
         if torch.is_grad_enabled() or torch.compiler.is_compiling():
             return None
         t = self._tensor
-        if t is None or t.shape != tuple(shape) or t.dtype != dtype or t.device != torch.device(device):
+        # a tensor made under inference mode may not be written outside it: a new one when the mode changes
+        if (t is None or t.shape != tuple(shape) or t.dtype != dtype or t.device != torch.device(device)
+                or t.is_inference() != torch.is_inference_mode_enabled()):
             self._tensor = t = torch.empty(shape, dtype=dtype, device=device)
         return t
 

@@ -200,6 +200,8 @@ def test_features_written_into_a_given_tensor_and_a_kept_one_between_calls():
         fusion(d, im, right)
         for stack in ((d2, im2, right2), (d3, im3, right3)):
             assert torch.equal(fusion(*stack).nan_to_num(-1), copy.deepcopy(fresh)(*stack).nan_to_num(-1))
+    with torch.no_grad():  # after inference mode, under no_grad: its kept tensor was made in the other mode
+        assert torch.equal(fusion(d2, im2, right2).nan_to_num(-1), fresh(d2, im2, right2).nan_to_num(-1))
 
 
 def _reference_net(net: FusionNet, features: torch.Tensor) -> torch.Tensor:

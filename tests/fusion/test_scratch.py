@@ -34,3 +34,15 @@ def test_copies_start_empty():
         kept = scratch.get((4,), torch.float32, "cpu")
         for clone in (copy.deepcopy(scratch), pickle.loads(pickle.dumps(scratch))):
             assert clone.get((4,), torch.float32, "cpu") is not kept
+
+
+def test_a_tensor_of_inference_mode_is_not_served_outside_it():
+    scratch = Scratch()
+    with torch.inference_mode():
+        made = scratch.get((3,), torch.float32, "cpu")
+    with torch.no_grad():
+        plain = scratch.get((3,), torch.float32, "cpu")
+        assert plain is not made and not plain.is_inference()
+        plain.fill_(1.0)  # writable here
+    with torch.inference_mode():
+        assert scratch.get((3,), torch.float32, "cpu").is_inference()
