@@ -44,7 +44,7 @@ def instantiation_message(error: BaseException) -> str | None:
     # the pipeline's stages are the config's groups: pipeline.fusion is what fusion=... and fusion.x=... set
     node = found.group(1).removeprefix("pipeline.") if found else ""
     text = one_line(str(cause))
-    word = re.match(r"(\w+) ", text)
+    word = re.match(r"([\w.]+) ", text)
     if node and word:
         return f"{node}.{text}"
     return f"{node}: {text}" if node else text

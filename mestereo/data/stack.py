@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 
@@ -57,13 +58,17 @@ class ExposureSettings:
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(options) - names)
         if unknown:
-            raise ValueError(f"exposure settings must be among {sorted(names | {'condition'})}, got {unknown}")
+            raise ValueError(f"{unknown[0]} is not an exposure setting: they are {sorted(names | {'condition'})}, "
+                             f"got {unknown}")
         if "evs" in options and options["evs"] is not None:
             evs = options["evs"]
-            if isinstance(evs, (str, int, float)) or not isinstance(evs, Sequence):
+            if isinstance(evs, (str, int, float)) or not isinstance(evs, Sequence) or not all(
+                    _is_number(ev) for ev in evs):
                 raise TypeError(f"evs must be a sequence of exposure values or None, got {evs!r}")
             options["evs"] = tuple(float(ev) for ev in evs)
         if "stops" in options:
+            if not _is_number(options["stops"]):
+                raise TypeError(f"stops must be a number of stops, got {options['stops']!r}")
             options["stops"] = float(options["stops"])
         settings = replace(base if base is not None else cls(), **options)
         if condition is not None:
@@ -127,5 +132,13 @@ def exposure_settings(exposure: ExposureSettings | Mapping | None, default: Expo
     if not isinstance(exposure, Mapping):
         raise TypeError(f"exposure must be ExposureSettings, a mapping of its fields or None, "
                         f"got {type(exposure).__name__}")
-    return ExposureSettings.create(default, **{str(k): v for k, v in exposure.items()})
+    try:
+        return ExposureSettings.create(default, **{str(k): v for k, v in exposure.items()})
+    except (TypeError, ValueError) as error:
+        # the mapping is a data set's exposure node: name its key as the config spells it (exposure.evs)
+        raise type(error)(f"exposure.{error}") from error
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 

@@ -296,6 +296,13 @@ def test_a_fusion_value_that_is_not_a_number_names_the_key(tmp_path):
                       "fusion.contrast must be finite")
 
 
+def test_an_exposure_value_that_is_not_a_number_names_its_key(tmp_path):
+    assert_user_error(run_app("evaluate", *FAST, "data.dataset.exposure.evs=abc", f"hydra.run.dir={tmp_path}"),
+                      "data.dataset.exposure.evs must be a sequence", "'abc'")
+    assert_user_error(run_app("evaluate", *FAST, "data.dataset.exposure.stops=abc", f"hydra.run.dir={tmp_path}"),
+                      "data.dataset.exposure.stops must be a number")
+
+
 def test_one_image_given_as_a_string_is_one_line(scene, tmp_path):
     image = sorted((scene / "left").iterdir())[0]
     run = run_app("infer", *FAST, "data.root=null", f"data.dataset.left={image}", f"data.dataset.right=[{image}]",

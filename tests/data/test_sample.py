@@ -148,9 +148,17 @@ def test_exposure_node_is_laid_over_each_data_sets_default():
 
 
 def test_exposure_node_errors_name_the_offender():
-    with pytest.raises(ValueError, match="got \\['ev'\\]"):
+    with pytest.raises(ValueError, match="^exposure.ev is not an exposure setting.*got \\['ev'\\]"):
         exposure_settings({"ev": [0.0]}, BRACKET)
     with pytest.raises(TypeError, match="exposure must be ExposureSettings"):
         exposure_settings([-2.0, 0.0, 2.0], BRACKET)
-    with pytest.raises(TypeError, match="evs must be a sequence"):
+    with pytest.raises(TypeError, match="^exposure.evs must be a sequence"):
         exposure_settings({"evs": 2.0}, BRACKET)
+    with pytest.raises(TypeError, match="^exposure.evs must be a sequence.*'a'"):
+        exposure_settings({"evs": ["a", "b"]}, BRACKET)
+    with pytest.raises(TypeError, match="^exposure.stops must be a number"):
+        exposure_settings({"stops": "abc"}, BRACKET)
+    with pytest.raises(ValueError, match="^exposure.condition must be one of"):
+        exposure_settings({"condition": "nope"}, BRACKET)
+    # NumPy numbers are numbers
+    assert exposure_settings({"evs": np.array([-1.0, 1.0]).tolist(), "stops": np.float32(4)}, BRACKET).stops == 4.0
