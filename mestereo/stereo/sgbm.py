@@ -257,27 +257,32 @@ class SGBMStereo(nn.Module):
             )
         pad = reach if self.pad_border else 0
         matcher = self._matcher(num)
+        # made before any pair is matched: OpenCV's WLS filter switches its matcher's own checks off (the filter
+        # does the left-right check), so every pair of the batch is matched the same way, as OpenCV's usage does
+        filtering = self._wls_filter(matcher) if self.wls else None
         spec = ((0, 0), (pad, 0)) + ((0, 0),) * (left.ndim - 3)
         out = np.empty(left.shape[:3], dtype=np.float32)
         for b in range(left.shape[0]):
             view_l, view_r = np.pad(left[b], spec, mode="edge"), np.pad(right[b], spec, mode="edge")
             fixed = matcher.compute(view_l, view_r)
-            if self.wls:
-                fixed = self._wls_filter(matcher, fixed, view_l, view_r)
+            if filtering is not None:
+                right_matcher, wls = filtering
+                fixed = wls.filter(fixed, view_l, disparity_map_right=right_matcher.compute(view_r, view_l))
             fixed = fixed[:, pad:]
             disparity = fixed.astype(np.float32) / 16.0
-            disparity[fixed < self.min_disparity * 16] = np.nan
+            # below the range: OpenCV's invalid marker; beyond it: the filter's int16 saturation (32767), never a match
+            disparity[(fixed < self.min_disparity * 16) | (fixed >= (self.min_disparity + num) * 16)] = np.nan
             out[b] = disparity
         return out
 
-    def _wls_filter(self, matcher, fixed: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-        """OpenCV's left-right WLS filter on a 16x fixed-point left disparity, guided by ``left``."""
+    def _wls_filter(self, matcher) -> tuple:
+        """OpenCV's right matcher and left-right WLS filter for ``matcher`` (whose checks the filter turns off)."""
         ximgproc = _ximgproc()
-        right_fixed = ximgproc.createRightMatcher(matcher).compute(right, left)
+        right_matcher = ximgproc.createRightMatcher(matcher)
         wls = ximgproc.createDisparityWLSFilter(matcher)
         wls.setLambda(self.wls_lambda)
         wls.setSigmaColor(self.wls_sigma)
-        return wls.filter(fixed, left, disparity_map_right=right_fixed)
+        return right_matcher, wls
 
     def _right_disparity(self, views: np.ndarray) -> np.ndarray:
         """Right-view disparity of uint8 views ``(B, 2, H, W[, 3])``: match the mirrored, swapped pair."""

@@ -142,7 +142,8 @@ def direct_opencv_wls(left, right, num, lam, sigma):
     fixed = wls.filter(left_matcher.compute(left, right), left,
                        disparity_map_right=right_matcher.compute(right, left))
     disparity = fixed.astype(np.float32) / 16
-    disparity[fixed < 0] = np.nan
+    # OpenCV's invalid marker, and the filter's int16 saturation (32767: 2047.9 px, far beyond the range)
+    disparity[(fixed < 0) | (fixed >= num * 16)] = np.nan
     return torch.from_numpy(disparity)
 
 
@@ -158,8 +159,39 @@ def test_wls_matches_a_direct_opencv_call():
                                    equal_nan=True, rtol=0, atol=0)
     plain = SGBMStereo(num_disparities=16)(pair)
     filtered = SGBMStereo(num_disparities=16, wls=True)(pair)
-    assert torch.isnan(plain).any() and not torch.isnan(filtered).any()  # dense with the padded border
+    # holes are left only in the first columns, whose matches fall outside the right view (shifted by 7 px): there
+    # OpenCV's filter writes its int16 saturation, which is a hole, not a disparity of 2047.9 px
+    assert torch.isnan(plain).any() and torch.isnan(filtered[0, 0, :, :8]).any()
+    assert not torch.isnan(filtered[0, 0, :, 8:]).any() and not (filtered > 16).any()
     assert ((filtered[0, 0, 3:-3, 10:-3] - 7).abs() <= 1).float().mean() > 0.9
+
+
+def test_wls_matches_opencv_for_every_pair_of_a_batch():
+    # OpenCV's WLS filter switches its matcher's checks off when it is made: on a real scene (where the checks
+    # matter) every pair of a batch must be matched as OpenCV's own usage does, whatever its place in the batch
+    from skimage.data import stereo_motorcycle
+
+    left, right, _ = stereo_motorcycle()
+    views = [np.ascontiguousarray(v[::2, ::2]) for v in (left, right)]
+    pair = torch.from_numpy(np.stack(views)).permute(0, 3, 1, 2)[None].float().div(255)
+    batch = torch.cat([pair, pair.flip(1), pair])  # the pair, another pair, the pair again
+    sgbm = SGBMStereo(num_disparities=48, pad_border=False, wls=True)
+    out = sgbm(batch)
+    grey = sgbm._to_uint8(pair)[0]
+    expected = direct_opencv_wls(grey[0], grey[1], 48, 8000.0, 1.5)
+    for item in (0, 2):
+        torch.testing.assert_close(out[item, 0], expected, equal_nan=True, rtol=0, atol=0)
+    unchecked = SGBMStereo(num_disparities=48, pad_border=False)(pair)
+    assert (out[0].isnan() != unchecked[0].isnan()).any()  # the filter's result differs from plain SGBM's
+
+
+def test_wls_saturation_is_a_hole_not_a_disparity():
+    # on the sample OpenCV's filter writes its int16 maximum (2047.9 px) at a few pixels of the brightest exposure
+    from mestereo.data import sample_motorcycle
+
+    stack = sample_motorcycle()["stereo"]
+    out = SGBMStereo(wls=True)(stack)
+    assert torch.isfinite(out).any() and not (out > 96).any()
 
 
 def test_wls_right_view_and_config():
