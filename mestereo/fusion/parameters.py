@@ -33,7 +33,9 @@ class PositiveScalar(nn.Module):
 
     Fixed and learnable forms store and compute the same thing (a buffer or a parameter ``raw``), so
     modules built with the same values give bit-identical outputs. A value of exactly 0 means *off*:
-    it is structural, stays 0 in both forms and lets callers skip the work it would weight.
+    it is structural, stays 0 in both forms and lets callers skip the work it would weight. Off is stored
+    as ``raw = -inf`` (``exp(-inf) = 0``), so a state dict says which measures are off, and loading the state
+    of a module with other measures on or off is refused (it would give a module that matches neither).
 
     Example:
         >>> p = PositiveScalar(0.5, learnable=True)
@@ -46,9 +48,10 @@ class PositiveScalar(nn.Module):
         value = check_real(value, name)
         if not math.isfinite(value) or value < 0:
             raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        self.name = name
         self.is_off = value == 0.0
         self.learnable = bool(learnable) and not self.is_off
-        raw = torch.tensor(0.0 if self.is_off else math.log(value))
+        raw = torch.tensor(-math.inf if self.is_off else math.log(value))
         if self.learnable:
             self.raw = nn.Parameter(raw)
         else:
@@ -58,6 +61,18 @@ class PositiveScalar(nn.Module):
         if self.is_off:
             return torch.zeros_like(self.raw)
         return self.raw.exp()
+
+    def _load_from_state_dict(self, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                              error_msgs) -> None:
+        incoming = state_dict.get(prefix + "raw")
+        if isinstance(incoming, torch.Tensor) and incoming.numel() == 1:
+            off = bool(torch.isneginf(incoming).item())
+            if off != self.is_off:
+                error_msgs.append(f"{prefix}raw: the state has {self.name} {'off' if off else 'on'}, this module has "
+                                  f"it {'off' if self.is_off else 'on'}; build it with the same measures on and off")
+                return
+        super()._load_from_state_dict(state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                                      error_msgs)
 
     def exponent(self, dtype: torch.dtype) -> float | torch.Tensor:
         """The value for use as an exponent: the Python float 1.0 when fixed at exactly one (callers skip

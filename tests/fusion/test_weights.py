@@ -48,6 +48,23 @@ def test_positive_scalar_fixed_and_learnable_agree():
         PositiveScalar(-1.0)
 
 
+def test_a_state_with_other_measures_off_is_refused_and_a_matching_one_loads():
+    from mestereo import DisparityFusion, ExposureFusion
+
+    # an exponent of 0 (off) and one of 1 were both stored as raw = 0: loading mixed them without a word
+    assert torch.isneginf(PositiveScalar(0.0).raw) and PositiveScalar(1.0).raw.item() == 0.0
+    with pytest.raises(RuntimeError, match="the state has contrast off, this module has it on"):
+        DisparityFusion().load_state_dict(DisparityFusion(contrast=0.0).state_dict())
+    with pytest.raises(RuntimeError, match="exposure.raw: the state has exposure on, this module has it off"):
+        ExposureFusion(1.0, 1.0, 0.0).load_state_dict(ExposureFusion().state_dict())
+    # the same measures on and off: the values load, and the loaded module computes what the source does
+    source = DisparityFusion(contrast=0.0, exposure=2.0, learnable=True)
+    target = DisparityFusion(contrast=0.0, learnable=True)
+    target.load_state_dict(source.state_dict())
+    d, images = 10 + torch.rand(1, 3, 1, 16, 20), torch.rand(1, 3, 3, 16, 20)
+    torch.testing.assert_close(target(d, images), source(d, images), rtol=0, atol=0)
+
+
 def test_mismatched_measures_are_rejected():
     with pytest.raises(ValueError, match="eps"):
         combine_weights([torch.rand(1, 2, 1, 3, 3)], [1.0], eps=0.0)
