@@ -7,7 +7,8 @@ merge:
   _target_: mestereo.hdr.HDRMerge
   method: robertson
   learnable: false
-tonemap:
+tonemap:  # the tone-mapped preview (fused_radiance.png, the overview)
   _target_: mestereo.hdr.ReinhardTonemap
-  key: 0.18
+  key: 0.18  # the grey the log-average luminance maps to
+  white: null  # the scaled luminance shown as white; null: the image's brightest
 exr: null  # also write .exr: null = when the openexr package is installed

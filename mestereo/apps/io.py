@@ -88,7 +88,8 @@ def write_scene_pictures(
     written.append(write_png(folder / "fused_image.png", image))
     last_row = [("fused image (Mertens)", image)]
     if result.radiance is not None:
-        last_row.append(("HDR radiance (Reinhard)", vis.rgb(tonemap_reinhard(result.radiance[None].float())[0])))
+        tonemap = tonemap_reinhard if result.tonemap is None else result.tonemap  # hdr.tonemap
+        last_row.append(("HDR radiance (Reinhard)", vis.rgb(tonemap(result.radiance[None].float())[0])))
     last_row.append(("fused disparity", fused))
     if result.gt is not None:
         gt = colour(result.gt)
@@ -105,12 +106,12 @@ def write_scene_pictures(
 
 def write_radiance(folder: str | Path, result: SceneResult, exr: bool | None = None) -> list[Path]:
     """The left view's radiance map, when ``result`` has one: ``fused_radiance.hdr``, ``.exr`` (``exr``:
-    ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``
+    ``None`` when the ``openexr`` package is installed) and a ``.png`` tone-mapped by ``result.tonemap``
     (:func:`~mestereo.hdr.save_radiance`). Returns the files written."""
     if result.radiance is None:
         return []
     try:
-        return save_radiance(folder, result.radiance, exr=exr)
+        return save_radiance(folder, result.radiance, exr=exr, tonemap=result.tonemap)
     except ImportError as error:  # hdr.exr=true without the package
         raise UserError(f"hdr.exr=true: {error}") from None
 

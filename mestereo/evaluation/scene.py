@@ -38,6 +38,8 @@ class SceneResult:
         times: exposure times ``(N,)`` float64 in seconds (the item's ``times``, else ``2^EV`` of its
             EVs), or ``None`` when neither is known.
         radiance: the left view's linear radiance map ``(3, H, W)`` (:func:`with_radiance`), or ``None``.
+        tonemap: the tone mapping of the radiance's previews (``hdr.tonemap``, :func:`with_radiance`); ``None``:
+            :func:`~mestereo.hdr.tonemap_reinhard`'s defaults.
     """
 
     name: str
@@ -51,6 +53,7 @@ class SceneResult:
     evs: list[float] | None
     times: torch.Tensor | None = None
     radiance: torch.Tensor | None = None
+    tonemap: nn.Module | None = None
 
     @property
     def labels(self) -> list[str]:
@@ -95,20 +98,24 @@ def hdr_config(cfg: DictConfig) -> DictConfig:
 
 
 def with_radiance(result: SceneResult, hdr: Mapping) -> SceneResult:
-    """``result`` with the radiance map of its left view, the HDR half of 3D HDR content.
+    """``result`` with the radiance map of its left view, the HDR half of 3D HDR content, and its tone mapping.
 
     The response is recovered from the left bracket (``hdr.calibrate``: ``samples``, ``smoothness``) and
-    the bracket merged with ``hdr.merge.method`` (:func:`~mestereo.hdr.radiance_map`). ``result`` is
-    returned unchanged for a single exposure or unknown exposure times.
+    the bracket merged as ``hdr.merge`` says (``method``, ``learnable``: :func:`~mestereo.hdr.radiance_map`);
+    ``hdr.tonemap`` (e.g. a :class:`~mestereo.hdr.ReinhardTonemap`) becomes ``result.tonemap``. ``result``
+    is returned unchanged for a single exposure or unknown exposure times.
     """
     if result.times is None or result.left.shape[0] < 2:
         return result
     warn_if_times_contradict_brightness(result.left, result.times, result.name)
+    merge = hdr["merge"]
     with user_input("hdr"):
-        radiance, _ = radiance_map(result.left, result.times, method=str(hdr["merge"]["method"]),
+        tonemap = None if hdr.get("tonemap") is None else instantiate(hdr["tonemap"])
+        radiance, _ = radiance_map(result.left, result.times, method=str(merge["method"]),
+                                   learnable=bool(merge.get("learnable", False)),
                                    samples=int(hdr["calibrate"]["samples"]),
                                    smoothness=float(hdr["calibrate"]["smoothness"]))
-    return replace(result, radiance=radiance)
+    return replace(result, radiance=radiance, tonemap=tonemap)
 
 
 def warn_if_times_contradict_brightness(images: torch.Tensor, times: torch.Tensor, name: str) -> bool:

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from mestereo._checks import check_float, check_range, check_shape, check_tensor
+from mestereo.hdr.rgbe import HDRFileError
 
 MISSING = 'OpenEXR files need the openexr package: pip install "mestereo[hdr]" (or pip install openexr)'
 
@@ -60,16 +61,20 @@ def read_exr(path: str | Path) -> torch.Tensor:
 
     Raises:
         ImportError: the ``openexr`` package is missing (the message says how to install it).
-        ValueError: the file has no R, G, B channels.
+        FileNotFoundError: no such file.
+        HDRFileError: (a ``ValueError`` naming the file) not an OpenEXR file, damaged, or no R, G, B channels.
     """
     exr = _openexr()
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: missing file")
-    with exr.File(str(path), separate_channels=True) as f:
-        channels = {name: ch.pixels for name, ch in f.channels().items()}
+    try:
+        with exr.File(str(path), separate_channels=True) as f:
+            channels = {name: ch.pixels for name, ch in f.channels().items()}
+    except (RuntimeError, ValueError) as error:  # the openexr package's, naming no file or no fault
+        raise HDRFileError(f"{path}: not a readable OpenEXR file (damaged, truncated or another format)") from error
     missing = [c for c in "RGB" if c not in channels]
     if missing:
-        raise ValueError(f"{path}: no {', '.join(missing)} channel (has {', '.join(sorted(channels))})")
+        raise HDRFileError(f"{path}: no {', '.join(missing)} channel (has {', '.join(sorted(channels))})")
     rgb = np.stack([np.asarray(channels[c], dtype=np.float32) for c in "RGB"])
     return torch.from_numpy(rgb)

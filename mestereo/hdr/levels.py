@@ -94,17 +94,25 @@ def lookup(table: torch.Tensor, z: torch.Tensor, channel_dim: int | None = None)
     return lo + (hi - lo) * frac
 
 
-def check_response(response: object, name: str = "response") -> torch.Tensor:
-    """A camera response: a ``(256, 3)`` float tensor of finite radiances > 0 (its log is taken)."""
+def check_response(response: object, name: str = "response", zero_black: bool = False) -> torch.Tensor:
+    """A camera response: a ``(256, 3)`` float tensor of finite radiances > 0 (its log is taken).
+
+    ``zero_black``: level 0 may also be 0, as in OpenCV's default Robertson response ``z / 128``
+    (Robertson's merge reads the response itself, not its log, and gives level 0 no weight).
+    """
     check_tensor(response, name)
     check_float(response, name)
     if tuple(response.shape) != (LEVELS, 3):
         raise ValueError(f"{name} must have shape (256, 3) (radiance per level, RGB), got {tuple(response.shape)}")
     if not torch.compiler.is_compiling():
-        bad = ~(torch.isfinite(response.detach()) & (response.detach() > 0))
-        if bad.any():
-            level = int(bad.any(dim=1).nonzero()[0])
-            raise ValueError(f"{name} must be finite and > 0 at every level, got {response[level].tolist()} "
+        values = response.detach()
+        ok = torch.isfinite(values) & (values > 0)
+        if zero_black:
+            ok[0] |= values[0] == 0
+        if not ok.all():
+            level = int((~ok).any(dim=1).nonzero()[0])
+            also = " (level 0 may be 0)" if zero_black else ""
+            raise ValueError(f"{name} must be finite and > 0 at every level{also}, got {response[level].tolist()} "
                              f"at level {level}")
     return response
 

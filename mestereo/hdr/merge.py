@@ -82,7 +82,10 @@ def _robertson(stack: torch.Tensor, times: torch.Tensor, response: torch.Tensor)
 def _prepare(stack, times, response, method):
     stack = _check_stack(stack)
     times = check_times(times, stack.shape[1], stack.shape[0], stack, "times")[:, :, None, None, None]
-    response = default_response(method) if response is None else check_response(response)
+    if response is None:
+        response = default_response(method)
+    else:
+        response = check_response(response, zero_black=method == "robertson")
     return stack, times, response.to(device=stack.device, dtype=stack.dtype)
 
 
@@ -111,8 +114,9 @@ def merge_debevec(stack: torch.Tensor, times, response: torch.Tensor | None = No
 def merge_robertson(stack: torch.Tensor, times, response: torch.Tensor | None = None) -> torch.Tensor:
     """Robertson's radiance merge, equal to ``cv2.createMergeRobertson().process(images, times, response)``.
 
-    Same arguments as :func:`merge_debevec`; ``None`` is OpenCV's default response ``z / 128``.
-    Pixels with no usable exposure (every one saturated or black) are 0.
+    Same arguments as :func:`merge_debevec`, except that the response may be 0 at level 0 (it has no
+    weight there); ``None`` is OpenCV's default response ``z / 128``. Pixels with no usable exposure
+    (every one saturated or black) are 0.
 
     Example:
         >>> merge_robertson(torch.full((1, 2, 3, 1, 1), 128 / 255), [1.0, 2.0]).flatten()
@@ -137,6 +141,18 @@ def monotone_log_response(raw: torch.Tensor, anchor: torch.Tensor | float = 0.0)
     return g - g[MIDDLE] + anchor
 
 
+def _black_stand_in(response: torch.Tensor) -> torch.Tensor:
+    """``response`` with a level 0 of 0 (Robertson's ``z / 128``) read as half of level 1, so that its log is finite.
+
+    Level 0 stands for every radiance below level 1's, down to none; half of level 1's is inside that
+    range (for ``z / 128``: 1/256, where a rounding linear camera passes from level 0 to level 1).
+    Robertson's weight at level 0 is 0, so merges at 8-bit levels do not change.
+    """
+    response = response.clone()
+    response[0] = torch.where(response[0] > 0, response[0], response[1] / 2)
+    return response
+
+
 def _inverse_steps(log_g: torch.Tensor) -> torch.Tensor:
     """``raw`` with ``monotone_log_response(raw)`` = ``log_g`` (steps below :data:`MIN_STEP` raised to it)."""
     steps = log_g.double().diff(dim=0).clamp_min(MIN_STEP)
@@ -147,13 +163,17 @@ class HDRMerge(nn.Module):
     """Radiance merge of an exposure stack with a fixed or a learnable camera response.
 
     Args:
-        response: ``(256, 3)`` camera response (radiance per level, > 0), e.g. from
-            :func:`~mestereo.hdr.calibrate_debevec`; ``None``: OpenCV's default for ``method``.
+        response: ``(256, 3)`` camera response (radiance per level, > 0; for ``"robertson"`` level 0
+            may be 0), e.g. from :func:`~mestereo.hdr.calibrate_debevec`; ``None``: OpenCV's default
+            for ``method``.
         method: ``"debevec"`` (:func:`merge_debevec`) or ``"robertson"`` (:func:`merge_robertson`).
         learnable: the log response becomes an ``nn.Parameter``, increasing by construction
             (:func:`monotone_log_response`: softplus steps between levels, ``g(128)`` kept at the
             initial response's). It starts at ``response``, with any step below 1e-4 raised to 1e-4,
-            so a fixed and a learnable module built from an increasing response agree.
+            so a fixed and a learnable module built from an increasing response agree. A level 0 of 0
+            (Robertson's default ``z / 128``) has no finite log: it starts at half of level 1's
+            radiance, inside the range level 0 stands for; Robertson gives level 0 no weight, so at
+            8-bit levels the merge is unchanged.
 
     Shape:
         - stack: ``(B, N, 3, H, W)`` in [0, 1]; times ``(N,)`` or ``(B, N)`` seconds.
@@ -172,9 +192,12 @@ class HDRMerge(nn.Module):
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         self.method = method
         self.learnable = bool(learnable)
-        response = default_response(method) if response is None else check_response(response).detach()
-        log_g = response.double().log()
+        if response is None:
+            response = default_response(method)
+        else:
+            response = check_response(response, zero_black=method == "robertson").detach()
         if self.learnable:
+            log_g = _black_stand_in(response).double().log()
             self.raw = nn.Parameter(_inverse_steps(log_g).float())
             self.register_buffer("anchor", log_g[MIDDLE].float())
         else:

@@ -9,35 +9,50 @@ and literals ``n, n bytes``); other widths are stored flat.
 
 Encoding follows Radiance: the largest channel's exponent, mantissas truncated, so a value's
 error is at most half a mantissa step, ``max(R, G, B) / 256``. OpenCV decodes without the half
-step (``m 2^(e - 136)``), so it reads our files within one step, ``max(R, G, B) / 128``.
+step (``m 2^(e - 136)``), so it reads our files within one step, ``max(R, G, B) / 128``. Values of
+2^127 (about 1.7e38) and more do not fit the exponent byte and are refused, not stored as black.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from mestereo._checks import check_float, check_range, check_shape, check_tensor
+from mestereo._checks import check_float, check_shape, check_tensor
 
 _MIN_RUN = 4  # shorter runs cost more as a run packet than as literals
 _RESOLUTION = re.compile(rb"-Y\s+(\d+)\s+\+X\s+(\d+)")
+RGBE_LIMIT = 2.0**127
+"""Radiance values from here on do not fit RGBE: their exponent byte ``e + 128`` would overflow."""
 
 
 class HDRFileError(ValueError):
-    """A ``.hdr`` file that cannot be read; the message names the file."""
+    """An HDR image file (``.hdr``, ``.exr``) that cannot be read; the message names the file and the fault."""
+
+
+def _check_storable(values: np.ndarray, name: str) -> None:
+    """Finite values in [0, 2^127), what RGBE can store; anything else would be stored as black or garbage."""
+    if values.size and not (np.isfinite(values).all() and values.min() >= 0 and values.max() < RGBE_LIMIT):
+        raise ValueError(f"{name} must hold finite values in [0, 2^127): RGBE stores values below 2^127 = "
+                         f"{RGBE_LIMIT:.6g} only, got range [{values.min():.4g}, {values.max():.4g}]")
 
 
 def float_to_rgbe(rgb: np.ndarray) -> np.ndarray:
-    """``(..., 3)`` float radiance >= 0 -> ``(..., 4)`` uint8 RGBE (Radiance's encoding).
+    """``(..., 3)`` float radiance in [0, 2^127) -> ``(..., 4)`` uint8 RGBE (Radiance's encoding).
+
+    Raises:
+        ValueError: values that are not finite, negative, or 2^127 (about 1.7e38) and more.
 
     Example:
         >>> float_to_rgbe(np.array([[1.0, 0.5, 0.0]])).tolist()
         [[128, 64, 0, 129]]
     """
     rgb = np.asarray(rgb, dtype=np.float64)
+    _check_storable(rgb, "rgb")
     top = rgb.max(axis=-1)
     mant, exp = np.frexp(top)  # top = mant 2^exp, mant in [0.5, 1)
     scale = np.divide(mant * 256.0, top, out=np.zeros_like(top), where=top > 0)
@@ -104,7 +119,11 @@ def _encode_pixels(rgbe: np.ndarray) -> bytes:
 
 
 def write_hdr(path: str | Path, radiance: torch.Tensor) -> Path:
-    """Write ``(3, H, W)`` linear RGB radiance (finite, >= 0) as a run-length encoded Radiance ``.hdr`` file.
+    """Write ``(3, H, W)`` linear RGB radiance as a run-length encoded Radiance ``.hdr`` file.
+
+    Raises:
+        ValueError: radiance that RGBE cannot store: not finite, negative, or 2^127 (about 1.7e38) and
+            more (the exponent byte would overflow); wrong shape.
 
     Example:
         >>> import tempfile, os
@@ -116,9 +135,9 @@ def write_hdr(path: str | Path, radiance: torch.Tensor) -> Path:
     check_tensor(radiance, "radiance")
     check_float(radiance, "radiance")
     check_shape(radiance, "radiance", "3,H,W")
-    check_range(radiance, "radiance", 0.0, float("inf"))
     path = Path(path)
     array = radiance.detach().cpu().double().permute(1, 2, 0).numpy()
+    _check_storable(array, "radiance")
     height, width = array.shape[:2]
     header = b"#?RADIANCE\n# written by mestereo\nFORMAT=32-bit_rle_rgbe\n\n" + f"-Y {height} +X {width}\n".encode()
     path.write_bytes(header + _encode_pixels(float_to_rgbe(array)))
@@ -129,22 +148,38 @@ def _parse_header(data: bytes, path: Path) -> tuple[int, int, float, int]:
     """(height, width, exposure, offset of the pixels)."""
     if not (data.startswith(b"#?") or data.startswith(b"FORMAT=")):
         raise HDRFileError(f"{path}: not a Radiance .hdr file (no '#?' signature)")
-    end = data.find(b"\n\n")
-    if end < 0:
-        raise HDRFileError(f"{path}: truncated header (no blank line before the resolution)")
-    exposure = 1.0
-    for line in data[:end].split(b"\n"):
+    exposure, at = 1.0, 0
+    while True:
+        end = data.find(b"\n", at)
+        if end < 0:
+            raise HDRFileError(f"{path}: truncated header (no blank line before the resolution)")
+        line, at = data[at:end].rstrip(b"\r"), end + 1  # CR LF line ends are read, as Radiance reads them
+        if not line:
+            break
         if line.startswith(b"FORMAT=") and line.strip() != b"FORMAT=32-bit_rle_rgbe":
             raise HDRFileError(f"{path}: unsupported pixel format {line[7:].decode(errors='replace')!r} "
                                "(only 32-bit_rle_rgbe)")
         if line.startswith(b"EXPOSURE="):
-            exposure *= float(line[9:])
-    line_end = data.find(b"\n", end + 2)
-    match = _RESOLUTION.fullmatch(data[end + 2 : line_end].strip()) if line_end > 0 else None
+            text = line[9:].decode(errors="replace").strip()
+            try:
+                value = float(text)
+            except ValueError:
+                value = float("nan")
+            if not (math.isfinite(value) and value > 0):  # the pixels are divided by it
+                raise HDRFileError(f"{path}: bad header line EXPOSURE={text} (a number > 0 expected)")
+            exposure *= value
+    end = data.find(b"\n", at)
+    match = _RESOLUTION.fullmatch(data[at:end].strip()) if end > 0 else None
     if match is None:
-        raise HDRFileError(f"{path}: unsupported resolution line {data[end + 2 : line_end][:40]!r} "
+        raise HDRFileError(f"{path}: unsupported resolution line {data[at:end][:40]!r} "
                            "(only the standard '-Y H +X W' orientation)")
-    return int(match[1]), int(match[2]), exposure, line_end + 1
+    height, width, at = int(match[1]), int(match[2]), end + 1
+    # before allocating: even as the longest runs, each scanline takes some bytes
+    line_bytes = 4 + 8 * -(-width // 127) if 8 <= width <= 0x7FFF else 4 * width
+    if height * line_bytes > len(data) - at:
+        raise HDRFileError(f"{path}: truncated pixel data or a wrong resolution line: {height} x {width} pixels "
+                           f"take at least {height * line_bytes} bytes, {len(data) - at} follow")
+    return height, width, exposure, at
 
 
 def _decode_rle_line(data: memoryview, at: int, width: int, path: Path) -> tuple[np.ndarray, int]:
@@ -171,12 +206,14 @@ def _decode_rle_line(data: memoryview, at: int, width: int, path: Path) -> tuple
 def read_hdr(path: str | Path) -> torch.Tensor:
     """Read a Radiance ``.hdr`` file (run-length encoded or flat) as ``(3, H, W)`` float32 linear RGB.
 
-    ``EXPOSURE=`` header lines (a factor the pixels were multiplied by) are divided out.
+    ``EXPOSURE=`` header lines (a factor the pixels were multiplied by) are divided out. Header lines
+    may end in CR LF, as Radiance allows.
 
     Raises:
         FileNotFoundError: no such file.
-        HDRFileError: (a ``ValueError``) not an RGBE file, an unsupported orientation or format,
-            corrupt or truncated pixel data.
+        HDRFileError: (a ``ValueError``) not an RGBE file, an unsupported orientation or format, an
+            ``EXPOSURE=`` that is not a number > 0, corrupt or truncated pixel data (also a resolution
+            that the file is too short to hold: checked before anything is allocated).
 
     Example:
         >>> import tempfile, os

@@ -34,6 +34,11 @@ def luminance(radiance: torch.Tensor) -> torch.Tensor:
     return (radiance * weights).sum(1, keepdim=True)
 
 
+def _check_parameters(key: float, white: float | None, delta: float) -> None:
+    if not key > 0 or not delta > 0 or (white is not None and not white > 0):
+        raise ValueError(f"key, delta and white must be > 0, got key={key}, delta={delta}, white={white}")
+
+
 def tonemap_reinhard(
     radiance: torch.Tensor, key: float = 0.18, white: float | None = None, delta: float = 1e-6, srgb: bool = True
 ) -> torch.Tensor:
@@ -57,8 +62,7 @@ def tonemap_reinhard(
     check_float(radiance, "radiance")
     check_shape(radiance, "radiance", "B,3,H,W")
     check_range(radiance, "radiance", 0.0, float("inf"))
-    if not key > 0 or not delta > 0 or (white is not None and not white > 0):
-        raise ValueError(f"key, delta and white must be > 0, got key={key}, delta={delta}, white={white}")
+    _check_parameters(key, white, delta)
     lum = luminance(radiance)
     log_avg = torch.log(lum + delta).mean(dim=(1, 2, 3), keepdim=True).exp()
     scaled = key * lum / log_avg
@@ -70,7 +74,7 @@ def tonemap_reinhard(
 
 
 class ReinhardTonemap(nn.Module):
-    """Module form of :func:`tonemap_reinhard` (same arguments).
+    """Module form of :func:`tonemap_reinhard` (same arguments, checked here).
 
     Example:
         >>> ReinhardTonemap(key=0.25)(torch.rand(1, 3, 8, 8) * 50).shape
@@ -79,6 +83,7 @@ class ReinhardTonemap(nn.Module):
 
     def __init__(self, key: float = 0.18, white: float | None = None, delta: float = 1e-6, srgb: bool = True) -> None:
         super().__init__()
+        _check_parameters(key, white, delta)  # a bad config value fails when it is read, not at the first image
         self.key, self.white, self.delta, self.srgb = key, white, delta, srgb
 
     def forward(self, radiance: torch.Tensor) -> torch.Tensor:

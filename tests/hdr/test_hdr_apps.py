@@ -3,6 +3,7 @@ mapped, the point cloud can carry it; checked against OpenCV's merges and the sc
 
 import contextlib
 import io
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -12,13 +13,24 @@ from omegaconf import OmegaConf
 from PIL import Image
 
 from mestereo.apps import cli
-from mestereo.apps.io import write_scene_pictures
+from mestereo.apps.io import write_radiance, write_scene_pictures
 from mestereo.config import compose, config_dir
 from mestereo.data.pfm import read_pfm
 from mestereo.errors import UserError
 from mestereo.evaluation.scene import SceneResult, exposure_times, hdr_config, with_radiance
 from mestereo.evaluation.visualize import rgb
-from mestereo.hdr import calibrate_debevec, have_openexr, read_exr, tonemap_reinhard
+from mestereo.hdr import (
+    HDRMerge,
+    ReinhardTonemap,
+    calibrate_debevec,
+    have_openexr,
+    item,
+    radiance_map,
+    read_exr,
+    read_hdr,
+    save_radiance,
+    tonemap_reinhard,
+)
 
 HEIGHT, WIDTH, SHIFT = 60, 96, 4
 TIMES = (1 / 8, 1 / 2, 2.0)
@@ -260,3 +272,100 @@ def test_exr_asked_for_without_the_package_is_a_user_error(tmp_path, monkeypatch
     with pytest.raises(UserError, match=r'hdr.exr=true: .*pip install "mestereo\[hdr\]"'):
         write_radiance(tmp_path, result, exr=True)
     assert [p.name for p in write_radiance(tmp_path, result)] == ["fused_radiance.hdr", "fused_radiance.png"]
+
+
+def reinhard_srgb_by_hand(radiance, key):
+    """Reinhard's global operator (white = the brightest) and the sRGB encoding, in numpy: ``(3, H, W)``."""
+    lum = 0.2126 * radiance[0] + 0.7152 * radiance[1] + 0.0722 * radiance[2]
+    scaled = key * lum / np.exp(np.mean(np.log(lum + 1e-6)))
+    display = scaled * (1 + scaled / scaled.max() ** 2) / (1 + scaled)
+    linear = np.clip(radiance * display / lum, 0, 1)
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+
+
+def test_the_preview_png_follows_the_tone_mapping(tmp_path):
+    radiance = torch.from_numpy(scene_radiance()[:, :WIDTH].transpose(2, 0, 1).copy()).float()
+    save_radiance(tmp_path / "default", radiance, exr=False)
+    save_radiance(tmp_path / "key09", radiance, exr=False, tonemap=ReinhardTonemap(key=0.9))
+    default, key09 = (np.asarray(Image.open(tmp_path / d / "fused_radiance.png")).astype(int)
+                      for d in ("default", "key09"))
+    for png, key in ((default, 0.18), (key09, 0.9)):
+        expect = np.round(255 * reinhard_srgb_by_hand(radiance.double().numpy(), key)).transpose(1, 2, 0)
+        assert np.abs(png - expect).max() <= 1
+    assert key09.mean() > default.mean() + 30  # a higher key, a brighter preview
+
+
+def test_with_radiance_takes_the_tone_mapping_from_the_config():
+    left, _ = bracket()
+    times = torch.tensor(TIMES, dtype=torch.float64)
+    hdr = compose(["hdr.tonemap.key=0.9", "hdr.tonemap.white=4.0"], "infer").hdr
+    tonemap = with_radiance(result_of(left, times=times), hdr).tonemap
+    assert isinstance(tonemap, ReinhardTonemap) and (tonemap.key, tonemap.white) == (0.9, 4.0)
+    assert with_radiance(result_of(left, times=times), hdr_config(compose([], "demo"))).tonemap.key == 0.18
+    bad = compose(["hdr.tonemap.key=0"], "infer").hdr
+    with pytest.raises(UserError, match=r"^hdr: key, delta and white must be > 0, got key=0"):
+        with_radiance(result_of(left, times=times), bad)
+
+
+def test_the_learnable_config_builds_a_learnable_merge(monkeypatch):
+    built = []
+
+    class Recorded(HDRMerge):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            built.append(self)
+
+    monkeypatch.setattr(item, "HDRMerge", Recorded)
+    left, images = bracket()
+    hdr = OmegaConf.load(config_dir() / "hdr" / "learnable.yaml")
+    radiance = with_radiance(result_of(left, times=torch.tensor(TIMES, dtype=torch.float64)), hdr).radiance
+    assert [(m.method, m.learnable, [n for n, _ in m.named_parameters()]) for m in built] == [
+        ("debevec", True, ["raw"])]
+    # nothing trains it in the apps: the response recovered from the bracket, merged as OpenCV's Debevec does
+    levels = torch.round(left * 255).to(torch.uint8)
+    response = calibrate_debevec(levels, torch.tensor(TIMES), 70, 10.0).numpy()[:, None, ::-1].astype(np.float32)
+    reference = cv2.createMergeDebevec().process(images, np.float32(TIMES), response.copy())[..., ::-1]
+    error = np.abs(radiance.permute(1, 2, 0).numpy() - reference) / np.abs(reference).clip(1e-6)
+    assert np.percentile(error, 99) < 1e-3
+
+
+def test_a_learnable_radiance_map_makes_the_response_increasing():
+    left, images = bracket()
+    levels = torch.round(left * 255).to(torch.uint8)
+    response = calibrate_debevec(levels, torch.tensor(TIMES), 70, 10.0).double()
+    response[150:170] = response[150]  # flat: steps of 0 in log
+    fixed, _ = radiance_map(left, TIMES, response.float())
+    learned, _ = radiance_map(left, TIMES, response.float(), learnable=True)
+    # by hand: every log step raised to 1e-4, level 128 kept
+    log_g = np.log(response.numpy())
+    steps = np.maximum(np.diff(log_g, axis=0), 1e-4)
+    g = np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    increasing = np.exp(g - g[128] + log_g[128]).astype(np.float32)
+    for radiance, curve in ((learned, increasing), (fixed, response.numpy().astype(np.float32))):
+        reference = cv2.createMergeDebevec().process(images, np.float32(TIMES), curve[:, None, ::-1].copy())[..., ::-1]
+        error = np.abs(radiance.permute(1, 2, 0).numpy() - reference) / np.abs(reference).clip(1e-6)
+        assert np.percentile(error, 99) < 1e-3
+    assert ((learned - fixed).abs() / fixed).max() > 1e-3  # the flat stretch made a difference
+
+
+def test_write_radiance_and_the_overview_use_the_results_tone_mapping(tmp_path):
+    left, _ = bracket()
+    radiance = torch.from_numpy(scene_radiance()[:, :WIDTH].transpose(2, 0, 1).copy()).float()
+    result = replace(result_of(left[:2], radiance=radiance), tonemap=ReinhardTonemap(key=0.9))
+    write_radiance(tmp_path, result, exr=False)
+    png = np.asarray(Image.open(tmp_path / "fused_radiance.png")).astype(int)
+    expect = np.round(255 * reinhard_srgb_by_hand(radiance.double().numpy(), 0.9)).transpose(1, 2, 0)
+    assert np.abs(png - expect).max() <= 1
+    write_scene_pictures(tmp_path, result)
+    overview = np.asarray(Image.open(tmp_path / "overview.png"))
+    assert contains(overview, rgb(result.tonemap(radiance[None])[0])[-16:])  # the tile's bottom rows
+    assert not contains(overview, rgb(tonemap_reinhard(radiance[None])[0])[-16:])  # not the default key's
+
+
+def test_hdr_tonemap_key_changes_the_infer_preview(capture, inferred, tmp_path):
+    run_app("infer", f"data.root={capture}", f"hydra.run.dir={tmp_path}", "hdr.tonemap.key=0.9")
+    default, key09 = (np.asarray(Image.open(d / "fused_radiance.png")).astype(int) for d in (inferred, tmp_path))
+    radiance = read_hdr(tmp_path / "fused_radiance.hdr").double().numpy()
+    expect = np.round(255 * reinhard_srgb_by_hand(radiance, 0.9)).transpose(1, 2, 0)
+    assert np.percentile(np.abs(key09 - expect), 99) <= 2  # the .hdr holds the radiance to 8 bits
+    assert key09.mean() > default.mean() + 30

@@ -1,3 +1,4 @@
+import re
 import sys
 
 import numpy as np
@@ -101,3 +102,78 @@ def test_openexr_missing_says_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "OpenEXR", None)
     with pytest.raises(ImportError, match=r'pip install "mestereo\[hdr\]"'):
         write_exr(tmp_path / "x.exr", torch.ones(3, 2, 2))
+
+
+@pytest.mark.parametrize(("header", "fault"), [
+    (b"EXPOSURE=abc\n", "bad header line EXPOSURE=abc"),
+    (b"EXPOSURE=0\n", "bad header line EXPOSURE=0"),  # the pixels are divided by it
+    (b"EXPOSURE=-2\n", "bad header line EXPOSURE=-2"),
+    (b"EXPOSURE=nan\n", "bad header line EXPOSURE=nan"),
+])
+def test_bad_exposure_lines_name_the_file(tmp_path, header, fault):
+    path = tmp_path / "x.hdr"
+    write_hdr(path, torch.rand(3, 2, 30))
+    path.write_bytes(path.read_bytes().replace(b"FORMAT=", header + b"FORMAT=", 1))
+    with pytest.raises(HDRFileError, match=f"^{re.escape(str(path))}: {fault}"):
+        read_hdr(path)
+
+
+@pytest.mark.parametrize("resolution", [b"-Y 999999999 +X 999999999", b"-Y 999999999 +X 300"])
+def test_a_resolution_the_file_cannot_hold_is_refused_before_allocating(tmp_path, resolution):
+    path = tmp_path / "x.hdr"
+    write_hdr(path, torch.rand(3, 2, 300) * 4)  # 2 run-length lines of 300 pixels
+    path.write_bytes(path.read_bytes().replace(b"-Y 2 +X 300", resolution))
+    with pytest.raises(HDRFileError, match=f"^{re.escape(str(path))}: truncated pixel data or a wrong resolution line"):
+        read_hdr(path)
+
+
+def test_header_lines_may_end_in_crlf(tmp_path):
+    lf = tmp_path / "lf.hdr"
+    x = torch.rand(3, 5, 40) * 8
+    write_hdr(lf, x)
+    data = lf.read_bytes().replace(b"FORMAT=", b"EXPOSURE=2\nFORMAT=", 1)
+    lf.write_bytes(data)
+    pixels = data.index(b"-Y")
+    crlf = tmp_path / "crlf.hdr"
+    crlf.write_bytes(data[:pixels].replace(b"\n", b"\r\n") + data[pixels:])
+    back = read_hdr(crlf)
+    # EXPOSURE=2 divided out; RGBE keeps 8 bits of the largest channel
+    assert ((back - x / 2).abs() <= x.amax(0) / 2 / 256).all()
+    torch.testing.assert_close(back, read_hdr(lf), rtol=0, atol=0)
+    also = tmp_path / "also.hdr"  # the resolution line too
+    also.write_bytes(data[:pixels].replace(b"\n", b"\r\n") + data[pixels:].replace(b"\n", b"\r\n", 1))
+    torch.testing.assert_close(read_hdr(also), back, rtol=0, atol=0)
+
+
+def test_values_rgbe_cannot_store_are_refused_not_stored_as_black(tmp_path):
+    below = np.nextafter(np.float32(2.0**127), np.float32(0))  # the largest float32 RGBE stores
+    x = torch.tensor([[[1e38, 1.7e38, float(below)]]]).expand(3, 1, 3).contiguous()
+    write_hdr(tmp_path / "ok.hdr", x)
+    back = read_hdr(tmp_path / "ok.hdr").numpy()
+    assert (np.abs(back - x.numpy()) <= x.numpy() / 256).all()
+    assert (np.abs(_cv_read(tmp_path / "ok.hdr") - x.numpy()) <= x.numpy() / 128).all()
+    for big in (2.0**127, 2e38, 3e38):
+        with pytest.raises(ValueError, match=r"radiance must hold finite values in \[0, 2\^127\): RGBE stores values "
+                                             r"below 2\^127 = 1.70141e\+38 only"):
+            write_hdr(tmp_path / "big.hdr", torch.full((3, 1, 4), big))
+    with pytest.raises(ValueError, match=r"radiance must hold finite values"):  # as before: inf and NaN
+        write_hdr(tmp_path / "inf.hdr", torch.full((3, 1, 4), float("inf")))
+    for bad in (2.0**127, float("inf"), float("nan"), -1.0):
+        with pytest.raises(ValueError, match=r"rgb must hold finite values in \[0, 2\^127\)"):
+            float_to_rgbe(np.array([[bad, 1.0, 0.0]]))
+
+
+def test_damaged_openexr_files_name_the_file(tmp_path):
+    exr = pytest.importorskip("OpenEXR")
+    good = tmp_path / "good.exr"
+    write_exr(good, torch.rand(3, 64, 80))
+    data = good.read_bytes()
+    for name, content in (("cut.exr", data[: len(data) // 2]), ("junk.exr", b"not an image" * 10),
+                          ("empty.exr", b"")):
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(HDRFileError, match=f"^{re.escape(str(tmp_path / name))}: not a readable OpenEXR file"):
+            read_exr(tmp_path / name)
+    with exr.File({"type": exr.scanlineimage}, {"Y": np.ones((2, 3), np.float32)}) as f:
+        f.write(str(tmp_path / "grey.exr"))
+    with pytest.raises(HDRFileError, match=f"^{re.escape(str(tmp_path / 'grey.exr'))}: no R, G, B channel"):
+        read_exr(tmp_path / "grey.exr")

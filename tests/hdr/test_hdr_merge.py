@@ -5,7 +5,14 @@ from _hdr_stacks import as_unit, random_stack
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mestereo.hdr import HDRMerge, calibrate_debevec, merge_debevec, merge_robertson, monotone_log_response
+from mestereo.hdr import (
+    HDRMerge,
+    calibrate_debevec,
+    default_response,
+    merge_debevec,
+    merge_robertson,
+    monotone_log_response,
+)
 from mestereo.hdr.levels import hat_weights, robertson_weights
 
 cv2 = pytest.importorskip("cv2")
@@ -197,3 +204,37 @@ def test_bad_inputs_name_the_argument():
         merge_debevec((stack * 255).to(torch.uint8), [1.0, 2.0, 4.0])
     with pytest.raises(ValueError, match="method must be one of"):
         HDRMerge(method="mertens")
+
+
+def test_learnable_robertson_starts_from_opencvs_default_response():
+    # OpenCV's default Robertson response z / 128 is 0 at level 0, whose log is -inf
+    stack, times = random_stack(37, 53, 4, seed=1)
+    for image in stack:
+        image[0, 0] = 0  # black in every exposure: no usable exposure, radiance 0
+    merge = HDRMerge(method="robertson", learnable=True)
+    assert torch.isfinite(merge.raw).all()
+    # level 0 starts at half of level 1's radiance (1/256); level 1 and up keep z / 128
+    expect = torch.log(torch.tensor([0.5, 1.0, 2.0, 128.0, 255.0]) / 128)[:, None].expand(5, 3)
+    torch.testing.assert_close(merge.log_response()[[0, 1, 2, 128, 255]].detach(), expect, rtol=1e-4, atol=1e-5)
+    out = merge(as_unit(stack), torch.from_numpy(times))
+    out.mean().backward()
+    assert torch.isfinite(merge.raw.grad).all() and merge.raw.grad.abs().sum() > 0
+    ours, ref = out[0].permute(1, 2, 0).detach().numpy(), _opencv("robertson", stack, times)
+    assert np.isfinite(ours).all() and (ours[0, 0] == 0).all() and (ref[0, 0] == 0).all()
+    assert _relative_error(ours, ref).max() <= 1e-3  # Robertson gives level 0 no weight: OpenCV's default merge
+
+
+def test_robertson_takes_a_zero_black_level_given_explicitly():
+    stack, times = random_stack(9, 11, 3, seed=2)
+    response = default_response("robertson")
+    assert (response[0] == 0).all()
+    got = merge_robertson(as_unit(stack), torch.from_numpy(times), response)[0].permute(1, 2, 0).numpy()
+    np.testing.assert_allclose(got, _opencv("robertson", stack, times, response.numpy()), rtol=1e-5, atol=0)
+    torch.testing.assert_close(HDRMerge(response, method="robertson", learnable=True)(as_unit(stack), times),
+                               HDRMerge(method="robertson", learnable=True)(as_unit(stack), times), rtol=0, atol=0)
+    # Debevec takes the log of every level, and Robertson's other levels must be > 0
+    with pytest.raises(ValueError, match=r"response must be finite and > 0 at every level, got .* at level 0"):
+        merge_debevec(as_unit(stack), times, response)
+    with pytest.raises(ValueError, match=r"response must be finite and > 0 at every level \(level 0 may be 0\), "
+                                         r"got \[0.0, 0.0, 0.0\] at level 1"):
+        HDRMerge(torch.cat([response[:1], response[:255]]), method="robertson")

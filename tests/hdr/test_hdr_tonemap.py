@@ -58,3 +58,10 @@ def test_bad_inputs():
         tonemap_reinhard(-torch.rand(1, 3, 4, 4))
     with pytest.raises(ValueError, match="key, delta and white must be > 0"):
         tonemap_reinhard(torch.rand(1, 3, 4, 4), key=0.0)
+
+
+def test_the_module_checks_its_arguments_when_built():
+    with pytest.raises(ValueError, match="key, delta and white must be > 0, got key=-0.2"):
+        ReinhardTonemap(key=-0.2)
+    with pytest.raises(ValueError, match="white=0.0"):
+        ReinhardTonemap(white=0.0)
