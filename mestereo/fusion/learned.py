@@ -341,7 +341,8 @@ class LearnedFusion(nn.Module):
     the output is NaN, or with ``fill`` filled edge-aware from the left images
     (:func:`~mestereo.fusion.holes.fill_holes`: the mean grey of the exposures is the guide). N = 1 returns
     its map (filled with ``fill``). Inputs are checked as by :class:`~mestereo.DisparityFusion`, with the
-    same errors.
+    same errors. The measures and the blend run in the inputs' dtype, the network in its parameters' (as any
+    ``nn.Module``): for float64 throughout, ``.double()`` the module.
 
     The blend takes only ``(disparities, weights)``; for the edge-aware fill it uses the left images of the
     :meth:`weights` call that made ``weights`` (the very tensor; any other weights, or ``images=`` passed
