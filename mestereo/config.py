@@ -28,11 +28,19 @@ def config_dir() -> Path:
 def compose(overrides: list[str] | None = None, config_name: str = "config"):
     """Compose ``config.yaml`` with command-line style overrides, outside any Hydra app.
 
+    Args:
+        overrides: a list of overrides such as ``["backend=sgbm"]`` (not one string); None: none.
+        config_name: the primary config, a file of the config folder without ``.yaml``.
+
     Example:
         >>> cfg = compose(["fusion=learnable"])
         >>> cfg.fusion.learnable
         True
     """
+    if isinstance(overrides, str):
+        # Hydra would read each character as an override ("Error parsing override 'b'")
+        raise TypeError(f"overrides must be a list of strings such as ['backend=sgbm'], got the string {overrides!r} "
+                        "(the config's name goes in config_name)")
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):

@@ -70,7 +70,10 @@ class DisparityToDepth(nn.Module):
     """Module form of :func:`disparity_to_depth`: one tensor in, one out, so it composes in ``nn.Sequential``.
 
     The camera parameters are buffers: they follow ``.to(device/dtype)`` and are saved in the
-    ``state_dict``, and nothing here is learned.
+    ``state_dict``, and nothing here is learned. Numbers are stored in float64 and cast to the
+    disparity's dtype in :meth:`forward`, so float64 input is computed with the exact constants and
+    float32 input as :func:`disparity_to_depth` computes it; a tensor keeps its floating dtype. For a
+    device without float64 (Apple's MPS), ``.float()`` the module before moving it there.
 
     Args:
         baseline: distance between the camera centres (sets the depth unit), scalar or ``(B,)``.
@@ -97,8 +100,9 @@ class DisparityToDepth(nn.Module):
         for name, value in (("baseline", baseline), ("focal", focal), ("doffs", doffs)):
             if isinstance(value, bool) or not isinstance(value, (int, float, torch.Tensor)):
                 raise TypeError(f"{name} must be a number or a tensor, got {type(value).__name__}")
-            tensor = torch.as_tensor(value)
-            self.register_buffer(name, tensor.float() if not tensor.is_floating_point() else tensor.clone())
+            # float64, not the default float32: the digits a float64 input needs cannot be restored by .double()
+            tensor = torch.as_tensor(value, dtype=None if isinstance(value, torch.Tensor) else torch.float64)
+            self.register_buffer(name, tensor.clone() if tensor.is_floating_point() else tensor.double())
 
     def forward(self, disparity: torch.Tensor) -> torch.Tensor:
         return disparity_to_depth(disparity, self.baseline, self.focal, self.doffs)

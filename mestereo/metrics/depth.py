@@ -247,7 +247,8 @@ def metrics_on_depth(
 
     Both maps go through :func:`~mestereo.geometry.disparity_to_depth` with ``calib['baseline']``,
     ``calib['focal']`` and ``calib.get('doffs', 0)`` (NaN where ``d + doffs <= 0``: an unknown
-    ground truth or a hole), then :func:`depth_metrics` with ``space="depth"``. The depth unit is
+    ground truth or a hole), then :func:`depth_metrics` with ``space="depth"``. A non-finite predicted
+    disparity (NaN or +-inf) is a hole, as in :func:`depth_metrics`. The depth unit is
     the baseline's (Middlebury: mm). ``kwargs`` (``min_value``, ``max_value``, ``ssim_window``)
     pass through, in depth units. With ``cap_far`` the predictions first go through
     :func:`cap_to_farthest`: none is farther than the farthest ground truth of its sample.
@@ -265,8 +266,11 @@ def metrics_on_depth(
     _check_map(disp_pred, "disp_pred")
     _check_map(disp_gt, "disp_gt")
     doffs = calib.get("doffs", 0.0)
+    disp_pred = disp_pred.detach()
+    # disparity_to_depth takes +inf to depth 0, which depth_metrics would count as predicted: make it a hole first.
+    disp_pred = torch.where(torch.isfinite(disp_pred), disp_pred, torch.full_like(disp_pred, float("nan")))
     if cap_far:
-        disp_pred = cap_to_farthest(disp_pred.detach(), disp_gt, doffs, valid)
-    depth_pred = disparity_to_depth(disp_pred.detach(), calib["baseline"], calib["focal"], doffs)
+        disp_pred = cap_to_farthest(disp_pred, disp_gt, doffs, valid)
+    depth_pred = disparity_to_depth(disp_pred, calib["baseline"], calib["focal"], doffs)
     depth_gt = disparity_to_depth(disp_gt.detach(), calib["baseline"], calib["focal"], doffs)
     return depth_metrics(depth_pred, depth_gt, valid, space="depth", **kwargs)

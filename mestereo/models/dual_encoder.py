@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from mestereo._checks import check_float, check_same_sizes, check_shape, check_tensor
 from mestereo.models.correlation import Correlation1D
 from mestereo.models.cost_volume import CostVolume
 from mestereo.models.mbconv import ConvBNAct, FusedMBConv, MBConv
@@ -121,7 +122,8 @@ class DualEncoder(nn.Module):
         **encoder_kwargs: the :class:`MBConvEncoder` layout.
 
     Shapes:
-        ``left, right: (B, C, H, W)`` -> list of ``(B, out_channels[i], H / 2**(i+1), W / 2**(i+1))``.
+        ``left, right: (B, C, H, W)`` -> list of ``(B, out_channels[i], H / 2**(i+1), W / 2**(i+1))``, with
+        ``C = in_channels``; both views float, of one shape.
 
     Example:
         >>> dual = DualEncoder(in_channels=1)
@@ -140,6 +142,7 @@ class DualEncoder(nn.Module):
         super().__init__()
         count = 1 if shared_weights else 2
         self.encoders = nn.ModuleList(MBConvEncoder(in_channels, **encoder_kwargs) for _ in range(count))
+        self.in_channels = int(in_channels)
         self.shared_weights = bool(shared_weights)
         self.reduction = self.left.reduction
         levels = len(self.left.out_channels)
@@ -173,6 +176,12 @@ class DualEncoder(nn.Module):
 
     def views(self, left: torch.Tensor, right: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Each view's features at every resolution: ``[(left, right), ...]``, shallowest first."""
+        for name, x in (("left", left), ("right", right)):
+            check_tensor(x, name)
+            check_shape(x, name, "B,C,H,W", C=self.in_channels)
+            check_float(x, name)
+        # the product would broadcast a batch of 1 against B, or fail deep inside on other sizes
+        check_same_sizes(left, "left", right, "right", (0, 2, 3))
         if self.shared_weights:
             # One encoder: run both views as one batch.
             return [f.chunk(2) for f in self.left(torch.cat([left, right]))]

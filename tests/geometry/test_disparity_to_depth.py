@@ -69,6 +69,25 @@ def test_module_matches_functional_and_composes():
     assert module.double()(d.double()).dtype == torch.float64 and module.baseline.dtype == torch.float64
 
 
+def test_module_from_numbers_is_exact_in_float64_and_unchanged_in_float32():
+    d = torch.linspace(5, 60, 12, dtype=torch.float64).view(1, 1, 3, 4)
+    exact = 193.001 * 994.978 / (d + 31.086)  # the formula with Python's float64 constants
+    module = DisparityToDepth(baseline=193.001, focal=994.978, doffs=31.086)
+    # float32 constants would be ~4e-8 off relatively (an error of ~3e-4 here); .double() cannot restore them
+    torch.testing.assert_close(module(d), exact, rtol=1e-13, atol=0)
+    torch.testing.assert_close(module.to(torch.float64)(d), exact, rtol=1e-13, atol=0)
+    # float32 input: the constants rounded to float32, as the functional form rounds them
+    d32 = d.float()
+    assert torch.equal(module(d32), disparity_to_depth(d32, 193.001, 994.978, 31.086))
+    # a state saved with float32 buffers still loads, and float32 input gives what it gave with it
+    old = {k: torch.tensor(v, dtype=torch.float32) for k, v in (("baseline", 193.001), ("focal", 994.978),
+                                                                 ("doffs", 31.086))}
+    loaded = DisparityToDepth(1.0, 1.0)
+    loaded.load_state_dict(old)
+    assert torch.equal(loaded(d32), disparity_to_depth(d32, old["baseline"], old["focal"], old["doffs"]))
+    assert torch.equal(loaded(d32), module(d32))
+
+
 @settings(max_examples=30, deadline=None)
 @given(
     d=st.floats(0.0, 500.0), baseline=st.floats(0.01, 1000.0), focal=st.floats(1.0, 5000.0),

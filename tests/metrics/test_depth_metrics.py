@@ -205,6 +205,19 @@ def test_metrics_on_depth_by_hand():
     assert m["density"].item() == pytest.approx(1 / 2)
 
 
+@pytest.mark.parametrize("cap_far", [False, True])
+def test_metrics_on_depth_non_finite_prediction_is_a_hole(cap_far):
+    # +inf disparity would be depth 0 (counted, infinite log error); like NaN it must be a hole, as in depth_metrics
+    calib = {"baseline": 2.0, "focal": 20.0}  # depth = 40 / d
+    gt = as_map([10.0, 4.0, 8.0, 5.0])  # depths 4, 10, 5, 8; the farthest (10) leaves pixel 3 uncapped
+    pred = as_map([10.0, float("inf"), -float("inf"), 4.0])  # depths 4, hole, hole, 10
+    m = metrics_on_depth(pred, gt, calib, cap_far=cap_far)
+    assert m["density"].item() == pytest.approx(2 / 4)
+    assert m["abs_rel"].item() == pytest.approx((0 + 2 / 8) / 2)
+    assert m["rmse"].item() == pytest.approx(math.sqrt(4 / 2))
+    assert m["log10"].item() == pytest.approx(math.log10(10 / 8) / 2)
+    assert m["rmse_log"].item() == pytest.approx(math.sqrt(math.log(10 / 8) ** 2 / 2))
+
 
 def test_far_cap_keeps_a_near_zero_disparity_from_deciding_the_depth_metrics():
     # doffs 0: a disparity of 1e-30 px is a depth of 4e31; without the cap abs_rel over three pixels is ~1e30

@@ -1,5 +1,6 @@
 """DualEncoder: separate left/right weights (or one shared set) and the element-wise product at each resolution."""
 
+import pytest
 import torch
 
 from mestereo.models import DualEncoder
@@ -46,3 +47,26 @@ def test_shared_weights_are_one_module(tiny_encoder_kwargs):
         for f, e in zip(dual(left, right), [x * y for x, y in zip(dual.left(left), dual.left(right), strict=True)],
                         strict=True):
             torch.testing.assert_close(f, e)
+
+
+@pytest.mark.parametrize("shared_weights", [False, True])
+def test_input_checks_name_the_view(tiny_encoder_kwargs, shared_weights):
+    dual = DualEncoder(1, shared_weights=shared_weights, **tiny_encoder_kwargs).eval()
+    view = torch.rand(2, 1, 32, 48)
+    cases = [  # (left, right, error, message)
+        (torch.rand(2, 3, 32, 48), view, ValueError, r"left must have shape \(B,C,H,W\) with C = 1, got shape \(2, 3"),
+        (view, torch.rand(2, 3, 32, 48), ValueError, r"right must have shape \(B,C,H,W\) with C = 1"),
+        (view, torch.rand(2, 1, 32, 32), ValueError,
+         r"left \(2, 1, 32, 48\) and right \(2, 1, 32, 32\) differ in dimension 3"),
+        # a batch of 1 would broadcast silently against the other view's batch
+        (view, view[:1], ValueError, r"left \(2, 1, 32, 48\) and right \(1, 1, 32, 48\) differ in dimension 0"),
+        (view.long(), view.long(), TypeError, "left must be a floating-point tensor, got dtype torch.int64"),
+        (view, view.long(), TypeError, "right must be a floating-point tensor, got dtype torch.int64"),
+        (view[0], view[0], ValueError, r"left must have shape \(B,C,H,W\), got 3-D shape \(1, 32, 48\)"),
+        (view.numpy(), view, TypeError, "left must be a torch.Tensor, got ndarray"),
+    ]
+    with torch.no_grad():
+        for left, right, error, message in cases:
+            for call in (dual, dual.encode):
+                with pytest.raises(error, match=message):
+                    call(left, right)
