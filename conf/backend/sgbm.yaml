@@ -14,7 +14,7 @@ pre_filter_cap: 63
 mode: 3way                 # sgbm | hh | 3way | hh4
 color: false               # match grey levels (false) or RGB (true)
 pad_border: true           # pad on the left so the leftmost num_disparities columns get matched
-wls: false                 # OpenCV's left-right WLS filter (opencv-contrib's cv2.ximgproc): a dense, edge-aware map
+wls: false                 # OpenCV's left-right WLS filter (opencv-contrib's cv2.ximgproc): a nearly dense, edge-aware map
 wls_lambda: 8000.0         # the filter's regularisation strength
 wls_sigma: 1.5             # the filter's colour sensitivity (how sharply image edges stop the smoothing)
 holes: null                # background: every hole takes the background of its row (Hirschmueller's fill of

@@ -82,9 +82,13 @@ class SGBMStereo(nn.Module):
     (``min_disparity - 1``) into the pixels that no confident match reaches (large textureless
     areas), and leaves the marker outside its region of interest (the leftmost ``num_disparities``
     columns, matched here with ``pad_border``). So a pixel counts as a hole after WLS where the
-    filtered value is below ``min_disparity``, the same rule as without WLS. On the Motorcycle
-    sample that leaves none (density 1.0); on indoor scenes with bare walls a few percent up to
-    about a fifth. ``right_disparity`` (and ``match``) filter the mirrored, swapped pair the same way.
+    filtered value is below ``min_disparity``, the same rule as without WLS, or beyond the range: at a
+    few pixels it cannot fill (occluded, at the left border) the filter writes its int16 maximum,
+    2047.9 px. On the Motorcycle sample that leaves 0–10 pixels per exposure; on indoor scenes with
+    bare walls a few percent up to about a fifth. The filter, made before any pair is matched, turns
+    the matcher's own checks off (OpenCV's usage: the filter does the left-right check), so every pair
+    of a batch is matched alike. ``right_disparity`` (and ``match``) filter the mirrored, swapped pair
+    the same way.
 
     The occlusion fill. With ``holes="background"`` every hole takes the background of its row
     (:func:`~mestereo.stereo.holes.fill_hint_holes` on the map itself: the farther of the nearest matches
