@@ -71,14 +71,21 @@ def write_confidence(folder: Path, confidence: torch.Tensor) -> list[Path]:
             write_png(folder / "fused_confidence.png", vis.grey(confidence))]
 
 
+#: The parallax (disparity + doffs, px) below which a pixel has no depth to measure: SGBM resolves 1/16 px.
+MIN_DISPARITY = 1.0 / 16.0
+
+
 def write_outputs(
     folder: Path, result: SceneResult, ply_hdr_colors: bool = False, exr: bool | None = None,
-    min_confidence: float = 0.0,
+    min_confidence: float = 0.0, min_disparity: float = MIN_DISPARITY,
 ) -> list[Path]:
     """Every output of one scene; returns the files written.
 
     The point cloud holds the pixels whose :func:`confidence_of` is at least ``min_confidence`` (0: every
-    pixel with a disparity).
+    pixel with a disparity). A pixel whose parallax (its disparity plus the calibration's ``doffs``) is below
+    ``min_disparity`` px has no measurable depth: ``depth.pfm`` holds it as unknown (``inf``) and the point
+    cloud leaves it out (a fused value of 1e-20 px, a blend of an exposure's 0 with a trace of another's,
+    would be a point 1e20 baselines away).
 
     With ``result.radiance`` (:func:`~mestereo.evaluation.scene.with_radiance`) also ``fused_radiance.hdr``,
     ``.exr`` (``exr``: ``None`` when the ``openexr`` package is installed) and a tone-mapped ``.png``,
@@ -94,9 +101,11 @@ def write_outputs(
     written += write_radiance(folder, result, exr)
     if result.calib is not None:
         c = camera(result.calib)
-        depth = disparity_to_depth(result.fused[None], c["baseline"], c["focal"], c["doffs"])[0]
+        unknown = torch.full_like(result.fused, float("nan"))
+        measurable = torch.where(result.fused + c["doffs"] >= min_disparity, result.fused, unknown)
+        depth = disparity_to_depth(measurable[None], c["baseline"], c["focal"], c["doffs"])[0]
         written.append(write_map_pfm(folder / "depth.pfm", depth))
-        kept = torch.where(confidence >= min_confidence, result.fused, torch.full_like(result.fused, float("nan")))
+        kept = torch.where(confidence >= min_confidence, measurable, unknown)
         points, colors = disparity_to_points(kept[None], result.fused_image[None], c)
         path = folder / "point_cloud.ply"
         radiance = result.radiance.permute(1, 2, 0)[None] if ply_hdr_colors and result.radiance is not None else None
@@ -117,9 +126,17 @@ def min_confidence(cfg: DictConfig) -> float:
     return float(value)
 
 
+def min_disparity(cfg: DictConfig) -> float:
+    """``infer.min_disparity`` (px, >= 0), or a :class:`~mestereo.errors.UserError`."""
+    value = cfg.infer.get("min_disparity", MIN_DISPARITY)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < float("inf"):
+        raise UserError(f"infer.min_disparity={value}: give a number of pixels >= 0")
+    return float(value)
+
+
 def run(cfg: DictConfig) -> Path:
     """Infer on ``cfg``'s input; returns the output folder."""
-    keep = min_confidence(cfg)
+    keep, parallax = min_confidence(cfg), min_disparity(cfg)
     scenes = open_dataset(cfg)
     count = len(scenes)
     pipeline, image_fusion = build_method(cfg)
@@ -134,7 +151,7 @@ def run(cfg: DictConfig) -> Path:
         result = with_radiance(run_scene(fitted, image_fusion, item, cfg.device, cfg.get("adapt")), hdr)
         write_outputs(out if count == 1 else out / scene_folder(i, result.name), result,
                       ply_hdr_colors=bool(cfg.infer.ply_hdr_colors), exr=hdr.get("exr"),
-                      min_confidence=keep)
+                      min_confidence=keep, min_disparity=parallax)
         seconds.append(time.perf_counter() - began)
     if count > 1:
         print(sequence_rate(seconds))

@@ -110,3 +110,34 @@ def test_a_folder_of_scenes_gives_one_folder_each(tmp_path):
     total, fps, after = (float(g) for g in rate.groups())
     # the total is printed to 0.1 s, the rate from the exact total: equal within that rounding
     assert 2 / (total + 0.05) <= fps <= 2 / max(total - 0.05, 1e-9) and after > 0
+
+
+def test_a_pixel_without_measurable_parallax_has_unknown_depth_and_no_point(tmp_path):
+    import torch
+
+    from mestereo.apps.infer import write_outputs
+    from mestereo.evaluation.scene import SceneResult
+
+    h, w = 4, 5
+    fused = torch.full((1, h, w), 2.0)
+    fused[0, 0, :3] = torch.tensor([0.0, 1e-20, 0.05])  # below 1/16 px: no parallax to measure (doffs = 0)
+    fused[0, 1, 0] = 0.0625  # the step itself is measured
+    result = SceneResult(name="s", left=torch.rand(2, 3, h, w), disparities=fused.expand(2, 1, h, w).clone(),
+                         weights=torch.full((2, 1, h, w), 0.5), fused=fused, fused_image=torch.rand(3, h, w),
+                         gt=None, calib={"baseline": 0.1, "focal": 100.0, "doffs": 0.0}, evs=None)
+    write_outputs(tmp_path, result, min_confidence=0.0)
+    depth = read_pfm(tmp_path / "depth.pfm")
+    assert np.isinf(depth[0, :3]).all()  # unknown, as Middlebury writes it; not 1e22 baselines away
+    assert depth[1, 0] == pytest.approx(0.1 * 100 / 0.0625) and depth[2, 2] == pytest.approx(0.1 * 100 / 2.0)
+    header, payload = ply_header(tmp_path / "point_cloud.ply")
+    assert header[2] == f"element vertex {h * w - 3}"
+    z = np.frombuffer(payload, dtype=[("xyz", "<f4", 3), ("rgb", "u1", 3)])["xyz"][:, 2]
+    assert z.max() == pytest.approx(0.1 * 100 / 0.0625)
+    # with a doffs the parallax is d + doffs: the same disparities all have depth
+    write_outputs(tmp_path / "doffs", SceneResult(**{**result.__dict__, "calib": {**result.calib, "doffs": 1.0}}))
+    assert np.isfinite(read_pfm(tmp_path / "doffs" / "depth.pfm")).all()
+
+
+def test_min_disparity_that_is_not_a_number_of_pixels_is_a_user_error(exposures, tmp_path):
+    run = run_app("infer", f"data.root={exposures}", "infer.min_disparity=-1", f"hydra.run.dir={tmp_path}")
+    assert run.code == 2 and "infer.min_disparity" in run.err
