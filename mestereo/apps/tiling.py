@@ -180,6 +180,15 @@ def fit_to_memory(pipeline: nn.Module, item: dict, settings, backend: str) -> nn
     backend = pipeline.backend
     strips = isinstance(backend, SGBMStereo)
     overlap = STRIP_OVERLAP if strips else int(settings.get("tile_overlap", 160))
+    # the smallest window (a 16 px core and its overlap, within the image): a limit below it cannot be kept
+    rows = min(h, 16 + 2 * overlap)
+    smallest = rows * (w if strips else min(w, 16 + 2 * overlap))
+    if smallest > float(limit) * 1e6:
+        key = f"its overlap of {overlap} rows" if strips else f"infer.tile_overlap={overlap} px on each side"
+        raise UserError(f"infer.max_megapixels={limit} is below the smallest window infer.tile can run here "
+                        f"({smallest / 1e6:.3g} Mpx: a 16 px core and {key}): raise infer.max_megapixels to at "
+                        f"least {smallest / 1e6:.3g}" + ("" if strips else " or lower infer.tile_overlap (it must "
+                                                          "reach the largest disparity)"))
     return_freed_memory()
     core = tiled_core(float(limit) * 1e6, w, overlap, strips)
     if isinstance(backend, ScaledStereo):

@@ -17,6 +17,7 @@ from app_helpers import (
     start_command,
     write_exposure_folder,
 )
+from skimage import io as skio
 
 from mestereo.data.pfm import read_pfm, write_pfm
 from mestereo.evaluation.tables import read_csv
@@ -276,6 +277,18 @@ def test_images_above_the_limit_are_refused_with_the_estimate_or_tiled(scene, tm
     line = assert_user_error(infer(scene, tmp_path / "o", limit), "185x125 images", "need about",
                              "infer.tile=true")
     assert "GB" in line
+    # SGBM's strips hold 16 rows and 64 rows of context on each side: all 125 rows, more than the limit allows
+    assert_user_error(infer(scene, tmp_path / "small", limit, "infer.tile=true"),
+                      "infer.max_megapixels=0.01 is below the smallest window", "at least 0.0231")
+    # twice as tall (the rows stay rectified): 185 x 250 px, strips of 34 rows in windows of 162 rows
+    tall = tmp_path / "tall"
+    for view in ("left", "right"):
+        (tall / view).mkdir(parents=True)
+        for path in sorted((scene / view).iterdir()):
+            image = skio.imread(path)
+            skio.imsave(tall / view / path.name, np.concatenate([image, image]), check_contrast=False)
+    (tall / "calib.txt").write_text(calib_text(185, 250))
+    scene, limit = tall, "infer.max_megapixels=0.03"
     whole = infer(scene, tmp_path / "whole")
     tiled = infer(scene, tmp_path / "tiled", limit, "infer.tile=true")
     assert whole.code == tiled.code == 0, tiled.err
@@ -316,8 +329,6 @@ def test_an_unquoted_non_ascii_path_says_to_quote_it(tmp_path):
 
 
 def test_images_too_small_for_the_method_are_refused_with_the_minimum(tmp_path):
-    from skimage import io as skio
-
     for view in ("left", "right"):
         (tmp_path / "narrow" / view).mkdir(parents=True)
         skio.imsave(tmp_path / "narrow" / view / "0.png", np.full((48, 3, 3), 128, np.uint8), check_contrast=False)

@@ -162,3 +162,21 @@ def test_a_backends_right_matcher_is_tiled_in_strips_too():
     right = tiled.right_matcher
     assert isinstance(right, TiledStereo) and right.strips and right.backend is backend.right_matcher
     assert right.core[1] == 1500 and (right.core[0] + 2 * 64) * 1500 <= 1e6
+
+
+def test_a_limit_below_the_smallest_window_is_refused_not_exceeded():
+    # a 16 px core and 160 px of overlap on each side: 336 x 336 px; a limit below it gave windows above it,
+    # dozens of them per pass, without a word
+    item = {"stereo": torch.rand(1, 2, 3, 400, 600), "name": "s"}
+    pipeline = StereoFusionPipeline(Pointwise(), DisparityFusion()).eval()
+    settings = OmegaConf.create({"max_megapixels": 0.1, "tile": True, "tile_overlap": 160})
+    with pytest.raises(UserError, match=r"infer.max_megapixels=0.1 is below the smallest window .* \(0.113 Mpx.*"
+                                        r"at least 0.113 or lower infer.tile_overlap"):
+        fit_to_memory(pipeline, item, settings, "du2cnn")
+    settings.max_megapixels = 0.113
+    assert isinstance(fit_to_memory(pipeline, item, settings, "du2cnn").backend, TiledStereo)
+    # SGBM's strips run full width with 64 rows of overlap: 144 rows x 600 px
+    sgbm = StereoFusionPipeline(SGBMStereo(), DisparityFusion()).eval()
+    settings.max_megapixels = 0.08
+    with pytest.raises(UserError, match=r"\(0.0864 Mpx: a 16 px core and its overlap of 64 rows\)"):
+        fit_to_memory(sgbm, item, settings, "sgbm")
