@@ -17,20 +17,21 @@ fit:
   lighting_stops: [5.0, 8.0]
   responses: [srgb, gamma, filmic]
   ev_spacings: [1.0, 1.5, 2.0, 3.0]
-  exposures: [3, 3, 3, 5]
+  exposures: [3, 3, 3, 5]   # exposures per scene (each >= 2), cycled through the scenes
   steps: 80
   lr: 0.08
   threshold: 2.0         # the bad-k the objective approximates
   temperature: 0.3
   levels: [1, null]      # pyramid options tried; the best on the validation scenes is kept
-  methods: [pyramid, median]   # and the per-pixel weighted median in place of the blend (with the levels=1 fit)
+  methods: [pyramid, median]   # and the per-pixel weighted median in place of the blend (with the levels=1 fit:
+                               # median needs a 1 in levels)
   init:                  # starting values of the exponents
     contrast: 0.5
     exposure: 1.0
     consistency: 1.0
     snr: 1.0
     confidence: 1.0
-  preset_path: null      # also write the preset here (e.g. conf/fusion/confident.yaml)
+  preset_path: null      # also write the preset here, in a folder that exists (e.g. conf/fusion/confident.yaml)
 
 # fusion=learned: fit the network of mestereo.fusion.learned.LearnedFusion instead (conf/fusion/learned.yaml
 # was made this way); the scenes' size, seeds and lightings are the fit: keys above.

@@ -6,13 +6,15 @@ and exposure spacings; the backend of ``cfg.pipeline`` matches every exposure (l
 then a learnable :class:`~mestereo.DisparityFusion` with every measure on is fitted to the ground truth
 (a differentiable bad-2), once per pyramid option; each fit is also tried with the per-pixel weighted median
 in place of the blend, and the candidate with the lowest bad-2 on held-out scenes is written as
-``confident.yaml`` (and to ``fit.preset_path``).
+``confident.yaml`` (and to ``fit.preset_path``). Its settings, the run folder and the files it is to write
+are checked first, before a scene is matched.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import sys
 import time
@@ -28,11 +30,12 @@ from tqdm import tqdm
 from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import output_dir
 from mestereo.config import config_dir
-from mestereo.data import ProceduralStereo
+from mestereo.data import LIGHTINGS, ProceduralStereo
 from mestereo.errors import UserError
 from mestereo.evaluation.tables import write_csv
 from mestereo.fusion.disparity_fusion import DisparityFusion
 from mestereo.fusion.fit import (
+    OBJECTIVES,
     FusionSample,
     fit_fusion,
     fit_learned_fusion,
@@ -40,7 +43,9 @@ from mestereo.fusion.fit import (
     fusion_error,
     learned_samples,
 )
+from mestereo.fusion.learned import LearnedFusion
 from mestereo.pipeline import StereoFusionPipeline
+from mestereo.sensor import RESPONSES
 
 EXPONENTS = ("contrast", "exposure", "consistency", "snr", "confidence")
 
@@ -83,6 +88,126 @@ def check_data(cfg: DictConfig) -> None:
     if not (isinstance(found, type) and issubclass(found, ProceduralStereo)):
         raise UserError(f"fit_fusion renders its scenes under chosen lightings and exposures: data="
                         f"{cfg.data.get('name', '?')} is not procedural (data=procedural or data=procedural_hard)")
+
+
+def setting(cfg: DictConfig, key: str) -> object:
+    """The value of the dotted ``key`` in ``cfg``, as plain Python (lists and mappings too)."""
+    value = OmegaConf.select(cfg, key)
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def is_integer(value: object) -> bool:
+    """Whether ``value`` is an integer (``true`` is not)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def is_number(value: object) -> bool:
+    """Whether ``value`` is a finite number (an integer or a float)."""
+    return (is_integer(value) or isinstance(value, float)) and math.isfinite(value)
+
+
+def require(cfg: DictConfig, key: str, test, what: str) -> None:
+    """A :class:`UserError` ``<key> must be <what>, got <value>`` unless ``test(value)``."""
+    value = setting(cfg, key)
+    if not test(value):
+        raise UserError(f"{key} must be {what}, got {value!r}")
+
+
+def listing(test):
+    """A test of a non-empty list whose every item passes ``test``."""
+    return lambda value: isinstance(value, list) and bool(value) and all(test(v) for v in value)
+
+
+def check_output(key: str, path: object) -> None:
+    """A :class:`UserError` unless the folder of the file ``path`` (``key``; ``None``: not written) is one to
+    write in."""
+    if path is None:
+        return
+    folder = Path(str(path)).expanduser().parent
+    if not folder.is_dir():
+        raise UserError(f"{key}={path}: there is no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise UserError(f"{key}={path}: cannot write in {folder}")
+
+
+def check_methods(key: str, methods: list, build) -> None:
+    """A :class:`UserError` for the first of ``methods`` that ``build(method=...)`` (the fusion) refuses."""
+    for method in methods:
+        try:
+            build(method=method)
+        except ValueError as error:
+            raise UserError(f"{key}: {error}") from None
+
+
+def check_settings(cfg: DictConfig) -> None:
+    """A :class:`UserError` for the first ``fit.*`` (and with fusion=learned ``learned.*``) setting of the wrong
+    kind, out of range or naming what the fit does not have: checked before any scene is matched."""
+    count, steps = "an integer >= 1", "an integer >= 0"
+    positive = "a number > 0"
+    for key in ("fit.height", "fit.width"):
+        require(cfg, key, lambda v: is_integer(v) and v >= 1, count)
+    require(cfg, "fit.seed", is_integer, "an integer")
+    require(cfg, "fit.lightings", listing(lambda v: v in LIGHTINGS), f"a non-empty list of {', '.join(LIGHTINGS)}")
+    require(cfg, "fit.lighting_stops", lambda v: isinstance(v, list) and len(v) == 2 and all(map(is_number, v)),
+            "two numbers (the least and the most stops)")
+    require(cfg, "fit.responses", listing(lambda v: v in RESPONSES), f"a non-empty list of {', '.join(RESPONSES)}")
+    require(cfg, "fit.ev_spacings", listing(lambda v: is_number(v) and v > 0), "a non-empty list of numbers > 0")
+    require(cfg, "fit.threshold", lambda v: is_number(v) and v > 0, positive)
+    check_output("fit.preset_path", setting(cfg, "fit.preset_path"))
+    section = "learned" if is_learned(cfg) else "fit"
+    for key in ("scenes", "validation"):
+        require(cfg, f"{section}.{key}", lambda v: is_integer(v) and v >= 1, count)
+    require(cfg, f"{section}.exposures", listing(lambda v: is_integer(v) and v >= 2),
+            "a non-empty list of exposure counts >= 2")
+    require(cfg, f"{section}.steps", lambda v: is_integer(v) and v >= 0, steps)
+    for key in ("lr", "temperature"):
+        require(cfg, f"{section}.{key}", lambda v: is_number(v) and v > 0, positive)
+    if is_learned(cfg):
+        check_learned(cfg)
+        return
+    require(cfg, "fit.levels", listing(lambda v: v is None or (is_integer(v) and v >= 1)),
+            "a non-empty list of pyramid levels (integers >= 1, or null: all)")
+    methods = setting(cfg, "fit.methods")
+    require(cfg, "fit.methods", lambda v: isinstance(v, list) and bool(v), "a non-empty list")
+    check_methods("fit.methods", methods, DisparityFusion)
+    if "median" in methods and 1 not in setting(cfg, "fit.levels"):
+        raise UserError(f"fit.methods={methods}: the median is tried with the levels=1 fit only, and "
+                        f"fit.levels={setting(cfg, 'fit.levels')} has no 1")
+    init = setting(cfg, "fit.init")
+    try:
+        DisparityFusion(**init, learnable=True)
+    except (TypeError, ValueError) as error:
+        raise UserError(f"fit.init: {error}") from None
+
+
+def check_learned(cfg: DictConfig) -> None:
+    """The ``learned.*`` part of :func:`check_settings`, and the ``fusion.*`` options; ``learned.init`` must be
+    weights that fit that fusion."""
+    require(cfg, "learned.batch", lambda v: is_integer(v) and v >= 1, "an integer >= 1")
+    require(cfg, "learned.crop", lambda v: v is None or (isinstance(v, list) and len(v) == 2 and all(
+        is_integer(c) and c >= 1 for c in v)), "two integers >= 1 (height, width), or null")
+    require(cfg, "learned.epe_weight", lambda v: is_number(v) and v >= 0, "a number >= 0")
+    require(cfg, "learned.residual_steps", lambda v: is_integer(v) and v >= 0, "an integer >= 0")
+    require(cfg, "learned.objectives", listing(lambda v: v in OBJECTIVES),
+            f"a non-empty list of {', '.join(OBJECTIVES)}")
+    methods = setting(cfg, "learned.methods")
+    require(cfg, "learned.methods", lambda v: isinstance(v, list) and bool(v), "a non-empty list")
+    check_methods("learned.methods", methods, lambda method: LearnedFusion(consistency=False, method=method))
+    require(cfg, "learned.name", lambda v: isinstance(v, str) and v and Path(v).name == v,
+            "a file name (no folder)")
+    check_output("learned.weights_path", setting(cfg, "learned.weights_path"))
+    try:
+        template = learned_template(cfg)
+    except ValueError as error:  # its words start with the option: "sigma must be positive, ..."
+        raise UserError(f"fusion.{error}") from None
+    except TypeError as error:  # an option it does not have
+        raise UserError(f"fusion: {error}") from None
+    init = setting(cfg, "learned.init")
+    if init is not None:
+        try:
+            template.load(init)
+        except (FileNotFoundError, ValueError) as error:
+            raise UserError(f"learned.init={init}: {error}") from None
 
 
 def scene(cfg: DictConfig, index: int, exposures=None) -> dict:
@@ -157,6 +282,18 @@ def is_learned(cfg: DictConfig) -> bool:
     return str(cfg.fusion.get("_target_", "")).endswith("LearnedFusion")
 
 
+def learned_base(cfg: DictConfig) -> dict:
+    """The options of ``cfg.fusion`` (a learned fusion) that every fitted network is built with: no weights, no fill."""
+    base = {**OmegaConf.to_container(cfg.fusion, resolve=True), "weights": None, "fill": False}
+    base.pop("_target_", None)
+    return base
+
+
+def learned_template(cfg: DictConfig) -> LearnedFusion:
+    """A :class:`~mestereo.fusion.learned.LearnedFusion` built with :func:`learned_base`."""
+    return LearnedFusion(**learned_base(cfg))
+
+
 def learned_preset(cfg: DictConfig, method: str, name: str, residual: bool = False) -> DictConfig:
     """The fitted learned fusion (weights ``name``, blend ``method``, with or without its fitted ``residual``, the
     rest from ``cfg.fusion``) as a config of the ``fusion`` group."""
@@ -208,22 +345,17 @@ def residual_candidate(cfg: DictConfig, base: dict, best: dict, method: str, pre
     return score, {k: v.detach().clone() for k, v in fusion.state_dict().items()}
 
 
-def run_learned(cfg: DictConfig) -> torch.nn.Module:
-    """Fit a :class:`~mestereo.fusion.learned.LearnedFusion`'s network on procedural scenes; returns the best."""
-    if cfg.fusion.get("residual"):
-        raise UserError("fit_fusion fits the network first, then its residual when learned.residual_steps > 0 "
-                        "(kept only if it wins on the held-out scenes): leave fusion.residual false")
+def run_learned(cfg: DictConfig, out: Path) -> torch.nn.Module:
+    """Fit a :class:`~mestereo.fusion.learned.LearnedFusion`'s network on procedural scenes, writing into ``out``;
+    returns the best."""
     torch.manual_seed(cfg.seed)
     lc = cfg.learned
     start = time.perf_counter()
     pipe = instantiate(cfg.pipeline)
     train = make_samples(cfg, pipe, 0, lc.scenes, "matching training scenes", lc.exposures)
     held_out = make_samples(cfg, pipe, lc.scenes, lc.validation, "matching validation scenes", lc.exposures)
-    out = output_dir()
-    base = {**OmegaConf.to_container(cfg.fusion, resolve=True), "weights": None, "fill": False}
-    base.pop("_target_", None)
-    template = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base})
-    prepared = learned_samples(template, train)
+    base = learned_base(cfg)
+    prepared = learned_samples(learned_template(cfg), train)
     scores, curve, best, best_score, best_label = {}, [], None, float("inf"), None
     confident = instantiate({**OmegaConf.to_container(OmegaConf.load(config_dir() / "fusion" / "confident.yaml")),
                              "fill": False})
@@ -232,11 +364,8 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
     for objective in lc.objectives:
         torch.manual_seed(cfg.seed)
         fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base})
-        if lc.init:
-            try:
-                fusion.load(lc.init)
-            except (FileNotFoundError, ValueError) as error:
-                raise UserError(f"learned.init={lc.init}: {error}") from error
+        if lc.init is not None:
+            fusion.load(lc.init)  # weights that fit: check_learned tried them
         bar = tqdm(total=lc.steps, desc=f"fitting the learned fusion ({objective})", unit="step")
 
         def step(i: int, loss: float, objective=objective, bar=bar) -> None:
@@ -317,14 +446,19 @@ def run_learned(cfg: DictConfig) -> torch.nn.Module:
 
 
 def run(cfg: DictConfig) -> torch.nn.Module:
+    # what the user gave, checked before a scene is matched
+    out = output_dir()
     check_data(cfg)
+    if is_learned(cfg) and cfg.fusion.get("residual"):
+        raise UserError("fit_fusion fits the network first, then its residual when learned.residual_steps > 0 "
+                        "(kept only if it wins on the held-out scenes): leave fusion.residual false")
+    check_settings(cfg)
     if is_learned(cfg):
-        return run_learned(cfg)
+        return run_learned(cfg, out)
     torch.manual_seed(cfg.seed)
     pipe = instantiate(cfg.pipeline)
     train = make_samples(cfg, pipe, 0, cfg.fit.scenes, "matching training scenes")
     held_out = make_samples(cfg, pipe, cfg.fit.scenes, cfg.fit.validation, "matching validation scenes")
-    out = output_dir()
     best, best_score, scores, curve = None, float("inf"), {}, []
     for levels in cfg.fit.levels:
         fusion = DisparityFusion(**dict(cfg.fit.init), levels=levels, learnable=True)
