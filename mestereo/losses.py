@@ -124,7 +124,7 @@ class DisparityLoss(nn.Module):
         super().__init__()
         for name, value in (("l1", l1), ("ssim", ssim), ("grad", grad)):
             if not value >= 0:
-                raise ValueError(f"loss weight {name} must be >= 0, got {value}")
+                raise ValueError(f"{name} must be >= 0 (a loss weight), got {value}")
         if ssim_window < 1 or ssim_window % 2 == 0:
             raise ValueError(f"ssim_window must be a positive odd number, got {ssim_window}")
         self.weights = {"l1": float(l1), "ssim": float(ssim), "grad": float(grad)}

@@ -1,5 +1,5 @@
 # mestereo train: optimiser, schedule, loss, augmentation, logging and checkpoints (package `train`).
-# The train app's own primary config is conf/train/app.yaml (procedural data by default).
+# The train app's own primary config is conf/train_app.yaml (procedural data by default).
 defaults:
   - /data@eval_data: sample      # what train.evaluate scores the trained pipeline on (the embedded Motorcycle)
   - _self_
@@ -11,8 +11,8 @@ betas: [0.9, 0.999]
 eps: 1.0e-8                      # AdamW's epsilon
 weight_decay: 1.0e-4
 warmup_steps: 50                 # linear warm-up, then a cosine down to min_lr * lr at max_steps
-min_lr: 0.05
-grad_clip: 1.0                   # max global gradient norm; null: no clipping
+min_lr: 0.05                     # a fraction of lr, in [0, 1]
+grad_clip: 1.0                   # max global gradient norm (> 0); null: no clipping
 precision: 32                    # 32 | 64 (float64: slow; exact comparisons, e.g. DDP vs one process)
 amp: true                        # bfloat16 autocast on a GPU (ignored on a CPU)
 threads: null                    # torch CPU threads; null: torch's default
@@ -20,7 +20,7 @@ num_workers: 0                   # DataLoader worker processes
 checkpoint_every: 100            # steps between checkpoints (one is also written at the end)
 keep_checkpoints: 2
 max_minutes: null                # wall-clock budget: stop (and checkpoint) once it is spent
-resume: null                     # a run folder: continue it exactly from its latest checkpoint
+resume: null                     # a run folder: continue it exactly from its latest checkpoint (give its overrides again)
 init: null                       # start the backend from these weights (a shipped name, a file, a run folder), fresh optimiser and schedule
 evaluate: true                   # at the end, score the trained pipeline on eval_data (summary.csv / .md)
 export: null                     # a .safetensors path: write the trained Du2CNN (+ .json) there at the end

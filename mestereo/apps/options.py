@@ -23,14 +23,27 @@ KINDS = {
     "infer.tile": "boolean",
     "infer.tile_overlap": "integer >= 0",
     "infer.max_megapixels": "positive number or null",
+    "train.max_steps": "count",
+    "train.warmup_steps": "integer >= 0",
+    "train.min_lr": "fraction",
+    "train.grad_clip": "positive number or null",  # a negative max norm would flip the gradient's sign
+    "train.precision": "32 or 64",
+    "train.amp": "boolean",
+    "train.threads": "count or null",
+    "train.num_workers": "integer >= 0",
+    "train.max_minutes": "positive number or null",
+    "train.evaluate": "boolean",
 }
 
 _WORDS = {
     "integer": "an integer",
     "boolean": "true or false",
+    "count": "an integer >= 1",
     "count or null": "an integer >= 1, or null",
     "integer >= 0": "an integer >= 0",
     "positive number or null": "a number > 0, or null",
+    "fraction": "a number from 0 to 1",
+    "32 or 64": "32 or 64",
 }
 
 _ABSENT = object()
@@ -49,12 +62,18 @@ def fits(value: object, kind: str) -> bool:
         return integer
     if kind == "boolean":
         return isinstance(value, bool)
+    if kind == "count":
+        return integer and value >= 1
     if kind == "count or null":
         return value is None or (integer and value >= 1)
     if kind == "integer >= 0":
         return integer and value >= 0
     if kind == "positive number or null":
         return value is None or (number and value > 0)
+    if kind == "fraction":
+        return number and 0 <= value <= 1
+    if kind == "32 or 64":
+        return integer and value in (32, 64)
     raise ValueError(f"unknown kind {kind!r}")
 
 

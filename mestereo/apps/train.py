@@ -2,7 +2,7 @@
 
 Examples:
     mestereo train model=du2cnn_compact train.max_steps=20
-    mestereo train train.resume=outputs/train/2026-01-01/12-00-00        # continue exactly
+    mestereo train train.resume=outputs/train/2026-01-01/12-00-00 <the run's overrides>   # continue exactly
     mestereo train hydra.run.dir=runs/mine fusion=learnable                # end to end through the fusion
     torchrun --nproc_per_node=2 -m mestereo.apps.train hydra.run.dir=runs/ddp   # DDP (gloo on CPU)
     mestereo train -m hydra/launcher=joblib fusion=fixed,learnable model.du2cnn.encoder.shared_weights=true,false
@@ -23,15 +23,12 @@ from omegaconf import DictConfig
 from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import output_dir
 from mestereo.config import config_dir
-from mestereo.errors import user_input
 from mestereo.training.loop import train
 
 
 def run(cfg: DictConfig) -> dict:
-    """Train as ``cfg`` says into the job's output folder; returns the run's summary."""
-    with user_input("train"):
-        if int(cfg.train.max_steps) < 1:
-            raise ValueError(f"train.max_steps={cfg.train.max_steps}: give a number of steps >= 1")
+    """Train as ``cfg`` says into the job's output folder; returns the run's summary (the kinds of the
+    ``train.*`` values are checked before, by :func:`~mestereo.apps.options.check_options`)."""
     return train(cfg, output_dir())
 
 

@@ -100,32 +100,32 @@ class AugmentSettings:
         if options.get("crop") is not None:
             crop = tuple(int(c) for c in options["crop"])
             if len(crop) != 2 or min(crop) < 1:
-                raise ValueError(f"augment.crop must be [height, width] with positive sizes, got {options['crop']}")
+                raise ValueError(f"crop must be [height, width] with positive sizes, got {options['crop']}")
             options["crop"] = crop
         responses = tuple(options.get("responses", RESPONSES) or ())
         bad = [r for r in responses if r not in RESPONSES]
         if bad:
-            raise ValueError(f"augment.responses must be among {RESPONSES}, got {bad}")
+            raise ValueError(f"responses must be among {RESPONSES}, got {bad}")
         options["responses"] = responses
         for key in PROBABILITIES:
             if key in options and not 0 <= float(options[key]) <= 1:
-                raise ValueError(f"augment.{key} is a probability in [0, 1], got {options[key]}")
+                raise ValueError(f"{key} is a probability in [0, 1], got {options[key]}")
         for key in RANGES:
             if key in options:
                 low, high = (float(v) for v in options[key])
                 if not 0 <= low <= high:
-                    raise ValueError(f"augment.{key} must be [low, high] with 0 <= low <= high, got {options[key]}")
+                    raise ValueError(f"{key} must be [low, high] with 0 <= low <= high, got {options[key]}")
                 options[key] = (low, high)
         if "right_blur_sigma" in options and not options["right_blur_sigma"][0] > 0:
-            raise ValueError(f"augment.right_blur_sigma must be above 0, got {options['right_blur_sigma']}")
+            raise ValueError(f"right_blur_sigma must be above 0, got {options['right_blur_sigma']}")
         if "right_eraser_size" in options and not options["right_eraser_size"][1] <= 1:
-            raise ValueError(f"augment.right_eraser_size is a share of the image, at most 1, got "
+            raise ValueError(f"right_eraser_size is a share of the image, at most 1, got "
                              f"{options['right_eraser_size']}")
         for key in ("right_vshift_max", "right_brightness", "right_noise_sigma"):
             if key in options and not float(options[key]) >= 0:
-                raise ValueError(f"augment.{key} must be >= 0, got {options[key]}")
+                raise ValueError(f"{key} must be >= 0, got {options[key]}")
         if options.get("exposures") is not None and int(options["exposures"]) < 1:
-            raise ValueError(f"augment.exposures must be >= 1, got {options['exposures']}")
+            raise ValueError(f"exposures must be >= 1, got {options['exposures']}")
         return cls(**options)
 
 

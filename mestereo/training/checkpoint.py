@@ -134,8 +134,14 @@ def _previous_sums(folder: Path) -> dict[str, str]:
 
 
 def check_identity(weights: str | Path, identity: Mapping) -> None:
-    """Raise :class:`CheckpointMismatch` listing every config key where the checkpoint and the run differ."""
-    differences = config_differences(read_identity(weights), json.loads(json.dumps(identity)))
+    """Raise :class:`CheckpointMismatch` listing every config key where the checkpoint and the run differ.
+
+    Only the sections the checkpoint records are compared: one written before a section was recorded (``data``
+    and ``train`` came later than ``model`` and ``data_order``) is checked on what it holds.
+    """
+    saved = read_identity(weights)
+    current = {k: v for k, v in json.loads(json.dumps(identity)).items() if k in saved}
+    differences = config_differences(saved, current)
     if differences:
         raise CheckpointMismatch(
             f"{weights} was made with another configuration; {len(differences)} difference(s): "

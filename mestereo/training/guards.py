@@ -36,10 +36,15 @@ def check_settings(t: DictConfig) -> None:
 
 
 def check_data(t: DictConfig, item: dict[str, Any], name: str) -> None:
-    """The first training item has ground truth and is at least as large as ``train.augment.crop``."""
+    """The first training item has ground truth, at least ``train.augment.exposures`` exposures, and is at least
+    as large as ``train.augment.crop``."""
     if not isinstance(item.get("disparity"), torch.Tensor):
         raise _user_error(f"data={name} has no ground-truth disparity to train on "
                           "(train on data=procedural, sceneflow, middlebury2014, ...)")
+    keep, exposures = t.augment.get("exposures"), item["stereo"].shape[0]
+    if keep is not None and int(keep) > exposures:
+        raise _user_error(f"train.augment.exposures={keep} is more than the {exposures} exposures of data={name}: "
+                          f"give at most {exposures}, or null for all")
     crop = t.augment.get("crop")
     h, w = item["stereo"].shape[-2:]
     if crop is not None and (int(crop[0]) > h or int(crop[1]) > w):

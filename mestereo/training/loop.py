@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from mestereo.errors import UserError
 from mestereo.evaluation import visualize as vis
+from mestereo.evaluation.preflight import check_device
 from mestereo.evaluation.scene import run_scene
 from mestereo.evaluation.scoring import scene_rows, summarize
 from mestereo.evaluation.tables import SUMMARY_COLUMNS, results_markdown, write_csv
@@ -87,11 +88,34 @@ def schedule(max_steps: int, warmup_steps: int, min_lr: float):
     return factor
 
 
+#: The ``train.*`` keys that may change between the chunks of a run: its length and time budget (a longer
+#: ``max_steps`` stretches the schedule, and is said), the learning rate (applied and said), the threads and
+#: workers, how often and where it writes, and what it does after the last step. ``batch_size`` is compared
+#: in the identity's ``data_order``.
+CHUNK_KEYS = ("resume", "max_minutes", "max_steps", "lr", "threads", "num_workers", "checkpoint_every",
+              "keep_checkpoints", "init", "evaluate", "eval_data", "export", "validation", "batch_size")
+
+
+def own_values(raw: Any, resolved: Any) -> Any:
+    """``resolved`` without the keys whose ``raw`` value repeats another key of the tree (``lr: ${..lr}`` in
+    ``train.optimizer``): a difference is named once, under the key that is set."""
+    if not isinstance(raw, dict):
+        return resolved
+    return {k: own_values(v, resolved[k]) for k, v in raw.items() if not (isinstance(v, str) and v.startswith("${."))}
+
+
 def identity_of(cfg: DictConfig) -> dict[str, Any]:
-    """What a checkpoint must share with the run that loads it: the model (and its fusion) and the data order."""
+    """What a checkpoint must share with the run that loads it: everything that changes what is trained (the
+    model and its fusion, the data, the data order, the ``train`` keys but :data:`CHUNK_KEYS`), under the
+    config's own key names."""
+    train = own_values(OmegaConf.to_container(cfg.train), OmegaConf.to_container(cfg.train, resolve=True))
+    for key in CHUNK_KEYS:
+        train.pop(key, None)
     return {
         "model": OmegaConf.to_container(cfg.model, resolve=True),
         "data_order": {"seed": int(cfg.seed), "batch_size": int(cfg.train.batch_size)},
+        "data": OmegaConf.to_container(cfg.data, resolve=True),
+        "train": train,
     }
 
 
@@ -170,6 +194,8 @@ def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any]
     if not cfg.train.resume:
         return None, None
     folder = Path(str(cfg.train.resume)).expanduser().resolve()
+    if not folder.is_dir():
+        raise UserError(f"train.resume={cfg.train.resume}: no such folder (give the folder of the run to continue)")
     try:
         with warnings.catch_warnings(record=True) as notes:
             warnings.simplefilter("always")
@@ -177,10 +203,22 @@ def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any]
         for note in notes:  # a damaged newest checkpoint: one line on the fallback
             log(f"warning: {note.message}")
         state = ckpt.load(weights, state_file, model, identity_of(cfg))
+    except ckpt.CheckpointMismatch as error:
+        raise UserError(f"train.resume={cfg.train.resume}: {error}; give the run's overrides again "
+                        f"({started_with(folder)}), changing only train.max_steps, train.max_minutes, train.lr "
+                        "or where and how often it writes") from error
     except (FileNotFoundError, ValueError) as error:
         raise UserError(f"train.resume={cfg.train.resume}: {error}") from error
     log(f"resumed from step {step} ({weights})")
     return state, folder
+
+
+def started_with(folder: Path) -> str:
+    """The command that started the run in ``folder``, as its ``chunks.json`` recorded it (the run folder's
+    ``.hydra/overrides.yaml`` is the latest chunk's, when that chunk ran in the same folder)."""
+    chunks = history.read_chunks(folder)
+    command = chunks[0].get("command") if chunks else None
+    return f"it was started with: {command}" if command else f"{folder / history.CHUNKS} records no command"
 
 
 def init_backend(cfg: DictConfig, model: nn.Module, run_dir: Path, context: Context, log) -> None:
@@ -198,6 +236,7 @@ def init_backend(cfg: DictConfig, model: nn.Module, run_dir: Path, context: Cont
 def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     """Train as ``cfg`` says, writing into ``run_dir`` (or into the resumed run's folder). Returns a
     summary: ``{"run_dir", "step", "validation": {...}}``."""
+    check_device(cfg.device)
     context = setup(cfg.device)
     try:
         with stop_on_signals() as request:
@@ -259,6 +298,9 @@ def build(cfg: DictConfig, run_dir: Path, context: Context, log) -> Session:
         before = apply_lr(optimizer, scheduler, float(t.lr), scheduler.lr_lambdas[0](start))
         if before is not None:
             log(f"train.lr={t.lr} applied from step {start} on (the checkpoint's run had {before:g})")
+        if state.get("max_steps", t.max_steps) != t.max_steps:
+            log(f"train.max_steps={t.max_steps}: the schedule from step {start} on runs to step {t.max_steps} "
+                f"(the checkpoint's run had {state['max_steps']})")
     run_dir = Path(broadcast_object(str(run_dir), context))
     net = model
     if context.distributed:
@@ -339,8 +381,9 @@ def save_checkpoint(s: Session, step: int, epoch: int | None = None) -> None:
     order = {**s.identity["data_order"], "step": step}
     if epoch is not None:
         order["epoch"] = epoch
-    ckpt.save(s.run_dir, step, s.model, {"optimizer": s.optimizer.state_dict(), "scheduler": s.scheduler.state_dict(),
-                                         "data_order": order}, s.identity, keep=int(s.cfg.train.keep_checkpoints))
+    state = {"optimizer": s.optimizer.state_dict(), "scheduler": s.scheduler.state_dict(), "data_order": order,
+             "max_steps": int(s.cfg.train.max_steps)}
+    ckpt.save(s.run_dir, step, s.model, state, s.identity, keep=int(s.cfg.train.keep_checkpoints))
 
 
 def finish(s: Session, step: int) -> dict[str, Any]:
@@ -390,6 +433,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
     s.net.train()
     for batch in s.loader:
         tick = time.monotonic()
+        lr = s.optimizer.param_groups[0]["lr"]  # the rate this step uses (the step moves the schedule on)
         logged, grad_norm = train_step(s, batch)
         step += 1
         elapsed = time.monotonic() - began
@@ -402,7 +446,7 @@ def _train(cfg: DictConfig, run_dir: Path, context: Context, request: StopReques
             row = dict(zip(LOGGED, logged.tolist()))
             pairs = batch["stereo"].shape[0] * batch["stereo"].shape[1] * context.world / max(time.monotonic() - tick,
                                                                                               1e-9)
-            row.update(step=step, epoch=s.batches.epoch_of(step - 1), lr=s.scheduler.get_last_lr()[0],
+            row.update(step=step, epoch=s.batches.epoch_of(step - 1), lr=lr,
                        grad_norm=grad_norm, pairs_per_s=pairs, elapsed_s=elapsed)
             s.metrics.write(row)
             bar.update(1)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 import torch
 from app_helpers import assert_user_error
@@ -35,6 +37,31 @@ def test_resume_with_another_batch_size_is_refused(trained_run, tmp_path):
     run = run_train(*TINY, "train.batch_size=2", "train.max_steps=4", f"train.resume={trained_run}",
                     f"hydra.run.dir={tmp_path}")
     assert_user_error(run, "data_order.batch_size: checkpoint 4 vs this run 2")
+
+
+def test_resume_without_the_runs_overrides_is_refused_naming_them(trained_run, tmp_path):
+    """As docs/training.md once showed, train.resume alone: the default data and schedule, not the run's."""
+    other = [o for o in TINY if not o.startswith(("data.dataset.height", "train.warmup_steps"))]
+    run = run_train(*other, "train.augment.ev_offset=0.5", "train.max_steps=4", f"train.resume={trained_run}",
+                    f"hydra.run.dir={tmp_path}")
+    assert_user_error(run, "data.dataset.height: checkpoint 40 vs this run 128",
+                      "train.warmup_steps: checkpoint 2 vs this run 50",
+                      "train.augment.ev_offset: checkpoint 1.0 vs this run 0.5",
+                      "give the run's overrides again", "it was started with: mestereo train ",
+                      "data.dataset.height=40")
+    assert latest(trained_run)[2] == 2 and not (tmp_path / "metrics.csv").exists()
+
+
+def test_resume_may_extend_the_run_and_change_its_budget_and_outputs(trained_run, tmp_path):
+    run_dir = tmp_path / "copy"
+    shutil.copytree(trained_run, run_dir)
+    run = run_train(*TINY, "train.max_steps=3", "train.max_minutes=5", "train.checkpoint_every=7",
+                    "train.keep_checkpoints=3", "train.validation.count=1", f"train.resume={run_dir}",
+                    f"hydra.run.dir={run_dir}")
+    assert run.code == 0, run.err
+    assert "resumed from step 2" in run.err
+    assert "train.max_steps=3: the schedule from step 2 on runs to step 3 (the checkpoint's run had 2)" in run.err
+    assert latest(run_dir)[2] == 3
 
 
 def test_mismatch_leaves_the_model_untouched(trained_run):
@@ -80,3 +107,21 @@ def test_atomic_write_leaves_no_partial_file(tmp_path):
     with pytest.raises(OSError):
         ckpt.atomic_write(target, failing)
     assert target.read_text() == "old"
+
+
+def test_a_checkpoint_from_before_the_data_and_train_record_is_checked_on_what_it_records(tmp_path):
+    import json
+
+    import pytest
+    import torch
+    from safetensors.torch import save_file
+
+    from mestereo.training.checkpoint import CheckpointMismatch, check_identity
+
+    old = {"model": {"width": 8}, "data_order": {"seed": 0, "batch_size": 2}}
+    weights = tmp_path / "step_0000004.safetensors"
+    save_file({"w": torch.zeros(1)}, str(weights), metadata={"step": "4", "identity": json.dumps(old)})
+    now = {**old, "data": {"height": 72}, "train": {"warmup_steps": 1}}
+    check_identity(weights, now)  # data and train were not recorded then: nothing to compare them with
+    with pytest.raises(CheckpointMismatch, match=r"model.width: checkpoint 8 vs this run 16"):
+        check_identity(weights, {**now, "model": {"width": 16}})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
 from app_helpers import assert_user_error
 from PIL import Image
 from train_helpers import TINY, run_train
@@ -43,3 +44,13 @@ def test_bad_step_count_is_one_line(tmp_path):
 def test_resume_from_a_folder_without_checkpoint_is_one_line(tmp_path):
     run = run_train(*TINY, "train.max_steps=2", f"train.resume={tmp_path}", f"hydra.run.dir={tmp_path / 'new'}")
     assert_user_error(run, "no checkpoint to resume from")
+
+
+def test_metrics_log_the_learning_rate_each_step_used(tmp_path):
+    run = run_train(*TINY, "train.max_steps=4", "train.warmup_steps=4", "train.lr=1e-3", "train.validation.count=0",
+                    f"hydra.run.dir={tmp_path}")
+    assert run.code == 0, run.err
+    with open(tmp_path / "metrics.csv", newline="") as f:
+        logged = [float(r["lr"]) for r in csv.DictReader(f)]
+    # the linear warm-up: step k (1-based) of 4 trains at k / 4 of train.lr
+    assert logged == pytest.approx([2.5e-4, 5e-4, 7.5e-4, 1e-3], rel=1e-9)

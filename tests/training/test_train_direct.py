@@ -27,9 +27,9 @@ def test_train_runs_on_a_composed_config(tmp_path):
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == [1, 2, 3]
     assert all(math.isfinite(float(r["loss"])) for r in rows)
-    # the logged learning rate follows the warm-up and cosine of train.scheduler
+    # the logged learning rate follows the warm-up and cosine of train.scheduler: step k trains at factor(k - 1)
     factor = schedule(3, int(cfg.train.warmup_steps), float(cfg.train.min_lr))
-    assert [float(r["lr"]) for r in rows] == [cfg.train.lr * factor(k) for k in (1, 2, 3)]
+    assert [float(r["lr"]) for r in rows] == [cfg.train.lr * factor(k - 1) for k in (1, 2, 3)]
     assert latest(tmp_path)[2] == 3
 
 

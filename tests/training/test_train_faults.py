@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 from app_helpers import assert_user_error, write_exposure_folder
 from train_helpers import TINY, environment, run_train
 
@@ -37,11 +38,49 @@ def rows_of(run_dir: Path) -> list[dict[str, str]]:
     ("train.lr=-1", ["train.lr=-1", "positive"]),
     ("train.lr=abc", ["train.lr=abc"]),
     ("train.augment.crop=[64,128]", ["train.augment.crop=[64,128]", "40x72 images", "at most [40,72]"]),
+    ("train.grad_clip=-1", ["train.grad_clip=-1", "> 0"]),  # a negative max norm flips the gradient: the loss climbs
+    ("train.grad_clip=0", ["train.grad_clip=0", "or null"]),
+    ("train.warmup_steps=abc", ["train.warmup_steps='abc'", "integer >= 0"]),
+    ("train.warmup_steps=-5", ["train.warmup_steps=-5", "integer >= 0"]),
+    ("train.max_minutes=abc", ["train.max_minutes='abc'", "> 0"]),
+    ("train.max_minutes=-1", ["train.max_minutes=-1", "> 0"]),
+    ("train.max_steps=abc", ["train.max_steps='abc'", "integer >= 1"]),
+    ("train.max_steps=2.5", ["train.max_steps=2.5", "integer >= 1"]),
+    ("train.precision=16", ["train.precision=16", "32 or 64"]),
+    ("train.num_workers=-1", ["train.num_workers=-1", "integer >= 0"]),
+    ("train.evaluate=maybe", ["train.evaluate='maybe'", "true or false"]),
+    ("train.amp=maybe", ["train.amp='maybe'", "true or false"]),
+    ("train.min_lr=2", ["train.min_lr=2", "from 0 to 1"]),
+    ("train.augment.exposures=3", ["train.augment.exposures=3", "the 2 exposures", "at most 2"]),
+    ("train.augment.exposures=0", ["train.augment.exposures must be >= 1"]),
 ])
 def test_bad_settings_are_refused_before_the_first_step(tmp_path, override, words):
     run = run_train(*QUICK, "train.max_steps=3", override, f"hydra.run.dir={tmp_path}")
     assert_user_error(run, *words)
     assert not rows_of(tmp_path) and not (tmp_path / "checkpoints").exists()
+
+
+def test_a_wording_names_each_key_once(tmp_path):
+    run = run_train(*QUICK, "train.max_steps=3", "train.augment.vflip=2", f"hydra.run.dir={tmp_path}")
+    line = assert_user_error(run, "train.augment.vflip is a probability")
+    assert "augment.augment" not in line
+    run = run_train(*QUICK, "train.max_steps=3", "train.loss.l1=-1", f"hydra.run.dir={tmp_path / 'loss'}")
+    line = assert_user_error(run, "train.loss.l1 must be >= 0 (a loss weight), got -1")
+    assert "loss.loss" not in line
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a machine with a GPU runs device=cuda")
+def test_cuda_without_a_gpu_is_one_line(tmp_path):
+    run = run_train(*QUICK, "train.max_steps=3", "device=cuda", f"hydra.run.dir={tmp_path}")
+    assert_user_error(run, "device=cuda", "use device=cpu")
+    assert not rows_of(tmp_path)
+
+
+def test_a_missing_resume_folder_is_named(tmp_path):
+    run = run_train(*QUICK, "train.max_steps=3", f"train.resume={tmp_path / 'nowhere'}",
+                    f"hydra.run.dir={tmp_path / 'out'}")
+    line = assert_user_error(run, f"train.resume={tmp_path / 'nowhere'}: no such folder")
+    assert "latest.json" not in line
 
 
 def test_data_without_ground_truth_is_refused_before_the_first_step(tmp_path):
@@ -160,8 +199,8 @@ def test_a_changed_learning_rate_on_resume_is_applied_and_said(two_checkpoints):
     from mestereo.training.loop import schedule
 
     factor = schedule(6, 2, 0.05)
-    for row in rows[4:]:  # the new rate, on the schedule of this run
-        assert float(row["lr"]) == pytest.approx(5e-4 * factor(int(row["step"])), rel=1e-6)
+    for row in rows[4:]:  # the new rate, on the schedule of this run (step k trains at factor(k - 1))
+        assert float(row["lr"]) == pytest.approx(5e-4 * factor(int(row["step"]) - 1), rel=1e-6)
     same = run_train(*QUICK, "train.max_steps=7", "train.lr=5e-4", f"train.resume={two_checkpoints}",
                      f"hydra.run.dir={two_checkpoints}")
     assert same.code == 0 and "applied from step" not in same.err
