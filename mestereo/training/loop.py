@@ -206,7 +206,8 @@ def resume_state(cfg: DictConfig, model: nn.Module, log) -> tuple[dict[str, Any]
     except ckpt.CheckpointMismatch as error:
         raise UserError(f"train.resume={cfg.train.resume}: {error}; give the run's overrides again "
                         f"({started_with(folder)}), changing only train.max_steps, train.max_minutes, train.lr "
-                        "or where and how often it writes") from error
+                        "or where and how often it writes; to go on with other settings on purpose, start a new "
+                        f"run from its weights: train.init={cfg.train.resume}") from error
     except (FileNotFoundError, ValueError) as error:
         raise UserError(f"train.resume={cfg.train.resume}: {error}") from error
     log(f"resumed from step {step} ({weights})")
