@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from mestereo.apps.errors import reporting_user_errors
 from mestereo.apps.io import output_dir
+from mestereo.apps.options import is_integer
 from mestereo.config import config_dir
 from mestereo.data import LIGHTINGS, ProceduralStereo
 from mestereo.errors import UserError
@@ -94,11 +95,6 @@ def setting(cfg: DictConfig, key: str) -> object:
     """The value of the dotted ``key`` in ``cfg``, as plain Python (lists and mappings too)."""
     value = OmegaConf.select(cfg, key)
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
-
-
-def is_integer(value: object) -> bool:
-    """Whether ``value`` is an integer (``true`` is not)."""
-    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def is_number(value: object) -> bool:
@@ -363,7 +359,7 @@ def run_learned(cfg: DictConfig, out: Path) -> torch.nn.Module:
     print(f"confident preset: held-out bad-{cfg.fit.threshold:g} {scores['confident']:.4f}", flush=True)
     for objective in lc.objectives:
         torch.manual_seed(cfg.seed)
-        fusion = instantiate({"_target_": "mestereo.fusion.learned.LearnedFusion", **base})
+        fusion = learned_template(cfg)
         if lc.init is not None:
             fusion.load(lc.init)  # weights that fit: check_learned tried them
         bar = tqdm(total=lc.steps, desc=f"fitting the learned fusion ({objective})", unit="step")

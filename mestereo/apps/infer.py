@@ -126,17 +126,9 @@ def min_confidence(cfg: DictConfig) -> float:
     return float(value)
 
 
-def min_disparity(cfg: DictConfig) -> float:
-    """``infer.min_disparity`` (px, >= 0), or a :class:`~mestereo.errors.UserError`."""
-    value = cfg.infer.get("min_disparity", MIN_DISPARITY)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < float("inf"):
-        raise UserError(f"infer.min_disparity={value}: give a number of pixels >= 0")
-    return float(value)
-
-
 def run(cfg: DictConfig) -> Path:
     """Infer on ``cfg``'s input; returns the output folder."""
-    keep, parallax = min_confidence(cfg), min_disparity(cfg)
+    keep, parallax = min_confidence(cfg), float(cfg.infer.min_disparity)  # its kind: mestereo.apps.options
     scenes = open_dataset(cfg)
     count = len(scenes)
     pipeline, image_fusion = build_method(cfg)

@@ -23,6 +23,7 @@ KINDS = {
     "infer.tile": "boolean",
     "infer.tile_overlap": "integer >= 0",
     "infer.max_megapixels": "positive number or null",
+    "infer.min_disparity": "number >= 0",
     "train.max_steps": "count",
     "train.warmup_steps": "integer >= 0",
     "train.min_lr": "fraction",
@@ -42,11 +43,22 @@ _WORDS = {
     "count or null": "an integer >= 1, or null",
     "integer >= 0": "an integer >= 0",
     "positive number or null": "a number > 0, or null",
+    "number >= 0": "a finite number >= 0",
     "fraction": "a number from 0 to 1",
     "32 or 64": "32 or 64",
 }
 
 _ABSENT = object()
+
+
+def is_integer(value: object) -> bool:
+    """Whether ``value`` is an integer (``true`` is not).
+
+    Example:
+        >>> is_integer(3), is_integer(True), is_integer(3.0)
+        (True, False, False)
+    """
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def fits(value: object, kind: str) -> bool:
@@ -56,7 +68,7 @@ def fits(value: object, kind: str) -> bool:
         >>> fits(3, "integer"), fits(True, "integer"), fits("maybe", "boolean"), fits(None, "count or null")
         (True, False, False, True)
     """
-    integer = isinstance(value, int) and not isinstance(value, bool)
+    integer = is_integer(value)
     number = (integer or isinstance(value, float)) and value == value  # not NaN
     if kind == "integer":
         return integer
@@ -70,6 +82,8 @@ def fits(value: object, kind: str) -> bool:
         return integer and value >= 0
     if kind == "positive number or null":
         return value is None or (number and value > 0)
+    if kind == "number >= 0":
+        return number and 0 <= value < float("inf")
     if kind == "fraction":
         return number and 0 <= value <= 1
     if kind == "32 or 64":
